@@ -1,0 +1,479 @@
+"""Load and validate vehicle, track and scenario files into immutable parameter objects.
+
+Model data lives in ``models/`` (TOML, SI units). Every value is checked on load: a missing,
+non-finite, wrongly typed or physically impossible value raises :class:`ConfigError` with a message
+naming the file, the dotted key and the problem. Nothing downstream re-validates.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+
+class ConfigError(ValueError):
+    """A model or scenario file (or an override) holds an invalid value."""
+
+
+# --------------------------------------------------------------------------------------------
+# where the model data lives
+
+
+def models_dir() -> Path:
+    """The folder holding vehicles/, tracks/, profiles/, scenarios/ (installed with the package)."""
+    return Path(str(resources.files("vehicle_track_fmu.models")))
+
+
+def _resolve(kind: str, name_or_path: str, suffix: str, base: Path | None) -> Path:
+    """A preset name (``crh``) from ``models/<kind>/`` or a file path (absolute or relative to base)."""
+    p = Path(name_or_path)
+    candidates = []
+    if p.suffix:
+        candidates += [p] if p.is_absolute() else ([base / p] if base else []) + [p]
+    candidates.append(models_dir() / kind / f"{name_or_path}{suffix}")
+    for c in candidates:
+        if c.is_file():
+            return c
+    known = sorted(f.stem for f in (models_dir() / kind).glob(f"*{suffix}"))
+    raise ConfigError(f"{kind[:-1]} '{name_or_path}' not found (looked in {[str(c) for c in candidates]}); "
+                      f"presets: {known}")
+
+
+def read_toml(path: Path) -> dict:
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: malformed TOML: {exc}") from None
+
+
+# --------------------------------------------------------------------------------------------
+# value checking
+
+_RULES = {
+    "positive": (lambda v: v > 0, "must be > 0"),
+    "nonnegative": (lambda v: v >= 0, "must be >= 0"),
+    "finite": (lambda v: True, ""),
+    "fraction": (lambda v: 0 <= v < 0.5, "must be in [0, 0.5)"),
+}
+
+
+def _get(data: Mapping, dotted: str):
+    node: Any = data
+    for part in dotted.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            raise KeyError(dotted)
+        node = node[part]
+    return node
+
+
+def number(src: str, data: Mapping, key: str, rule: str = "positive", default: float | None = None) -> float:
+    """Read ``key`` (dotted) as a finite real number obeying ``rule``; the error names src and key."""
+    try:
+        v = _get(data, key)
+    except KeyError:
+        if default is not None:
+            return float(default)
+        raise ConfigError(f"{src}: key '{key}' is missing") from None
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ConfigError(f"{src}: key '{key}' must be a number, got {type(v).__name__} {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ConfigError(f"{src}: key '{key}' must be finite, got {v}")
+    ok, why = _RULES[rule]
+    if not ok(v):
+        raise ConfigError(f"{src}: key '{key}' {why}, got {v}")
+    return v
+
+
+def integer(src: str, data: Mapping, key: str, minimum: int = 0, default: int | None = None) -> int:
+    try:
+        v = _get(data, key)
+    except KeyError:
+        if default is not None:
+            return default
+        raise ConfigError(f"{src}: key '{key}' is missing") from None
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ConfigError(f"{src}: key '{key}' must be an integer, got {type(v).__name__} {v!r}")
+    if v < minimum:
+        raise ConfigError(f"{src}: key '{key}' must be >= {minimum}, got {v}")
+    return v
+
+
+def choice(src: str, data: Mapping, key: str, options: tuple[str, ...], default: str | None = None) -> str:
+    try:
+        v = _get(data, key)
+    except KeyError:
+        if default is not None:
+            return default
+        raise ConfigError(f"{src}: key '{key}' is missing") from None
+    if not isinstance(v, str) or v not in options:
+        raise ConfigError(f"{src}: key '{key}' must be one of {list(options)}, got {v!r}")
+    return v
+
+
+def text(src: str, data: Mapping, key: str, default: str | None = None) -> str:
+    try:
+        v = _get(data, key)
+    except KeyError:
+        if default is not None:
+            return default
+        raise ConfigError(f"{src}: key '{key}' is missing") from None
+    if not isinstance(v, str) or not v:
+        raise ConfigError(f"{src}: key '{key}' must be a non-empty string, got {v!r}")
+    return v
+
+
+def reject_unknown(src: str, data: Mapping, allowed: Mapping[str, Any], prefix: str = "") -> None:
+    """Unknown keys are typos more often than not: reject them, naming the key."""
+    for k, v in data.items():
+        dotted = f"{prefix}{k}"
+        if k not in allowed:
+            raise ConfigError(f"{src}: unknown key '{dotted}' (allowed: {sorted(allowed)})")
+        sub = allowed[k]
+        if isinstance(sub, dict):
+            if not isinstance(v, Mapping):
+                raise ConfigError(f"{src}: key '{dotted}' must be a table")
+            reject_unknown(src, v, sub, dotted + ".")
+
+
+# --------------------------------------------------------------------------------------------
+# vehicle
+
+
+@dataclass(frozen=True)
+class Body:
+    mass: float          # kg
+    Ixx: float           # roll inertia, kg m^2
+    Iyy: float           # pitch inertia, kg m^2
+    Izz: float           # yaw inertia, kg m^2
+    cg_height: float     # height of the centre of gravity above top of rail, m
+
+
+@dataclass(frozen=True)
+class Suspension:
+    kx: float; ky: float; kz: float   # N/m, per element (axle box or bogie side)
+    cx: float; cy: float; cz: float   # N s/m
+    lateral_half_spacing: float       # m, from the vehicle centre line
+    height: float                     # m above top of rail
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    name: str
+    carbody: Body
+    bogie: Body
+    wheelset: Body
+    wheel_radius: float           # nominal rolling radius R0, m
+    primary: Suspension           # per axle box
+    secondary: Suspension         # per bogie side
+    bogie_half_spacing: float     # lc, m
+    half_wheelbase: float         # lt, m
+    source: str = ""
+
+    @property
+    def static_wheel_load(self) -> float:
+        """(Mc + 2 Mt + 4 Mw) g / 8 [N]."""
+        return (self.carbody.mass + 2 * self.bogie.mass + 4 * self.wheelset.mass) * G_ACC / 8.0
+
+
+G_ACC = 9.81  # m/s^2
+
+_BODY_KEYS = {"mass": 0, "Ixx": 0, "Iyy": 0, "Izz": 0, "cg_height": 0}
+_SUSP_KEYS = {k: 0 for k in ("kx", "ky", "kz", "cx", "cy", "cz", "lateral_half_spacing", "height")}
+_VEHICLE_KEYS = {"name": 0, "source": 0, "notes": 0, "carbody": _BODY_KEYS, "bogie": _BODY_KEYS,
+                 "wheelset": {**_BODY_KEYS, "wheel_radius": 0}, "primary": _SUSP_KEYS,
+                 "secondary": _SUSP_KEYS,
+                 "geometry": {"bogie_half_spacing": 0, "half_wheelbase": 0}}
+
+
+def _body(src, d, name):
+    return Body(*(number(src, d, f"{name}.{k}") for k in ("mass", "Ixx", "Iyy", "Izz")),
+                number(src, d, f"{name}.cg_height", "nonnegative"))
+
+
+def _susp(src, d, name):
+    return Suspension(*(number(src, d, f"{name}.{k}") for k in ("kx", "ky", "kz")),
+                      *(number(src, d, f"{name}.{k}", "nonnegative") for k in ("cx", "cy", "cz")),
+                      number(src, d, f"{name}.lateral_half_spacing"),
+                      number(src, d, f"{name}.height"))
+
+
+def vehicle_from_dict(d: Mapping, src: str) -> VehicleParams:
+    reject_unknown(src, d, _VEHICLE_KEYS)
+    return VehicleParams(
+        name=text(src, d, "name"), carbody=_body(src, d, "carbody"), bogie=_body(src, d, "bogie"),
+        wheelset=_body(src, d, "wheelset"), wheel_radius=number(src, d, "wheelset.wheel_radius"),
+        primary=_susp(src, d, "primary"), secondary=_susp(src, d, "secondary"),
+        bogie_half_spacing=number(src, d, "geometry.bogie_half_spacing"),
+        half_wheelbase=number(src, d, "geometry.half_wheelbase"), source=d.get("source", ""))
+
+
+# --------------------------------------------------------------------------------------------
+# track
+
+
+@dataclass(frozen=True)
+class TrackParams:
+    name: str
+    # rail (one rail), SI
+    E: float; I_vertical: float; I_lateral: float; I_torsion: float; GK: float
+    rail_mass: float            # kg/m
+    rail_density: float         # kg/m^3
+    head_height: float          # running surface above the rail's shear centre, m
+    foot_depth: float           # rail seat (foot) below the shear centre, m
+    rail_half_spacing: float    # lateral distance of each rail centre line from track centre, m
+    gauge: float                # m, between gauge faces 14 mm below top of rail
+    # fastener / pad, per rail seat
+    pad_kz: float; pad_cz: float; pad_ky: float; pad_cy: float; pad_k_roll: float; pad_c_roll: float
+    # sleeper (whole)
+    sleeper_spacing: float; sleeper_mass: float; sleeper_Ixx: float; sleeper_length: float
+    # ballast, per rail seat (block under each rail)
+    ballast_mass: float; ballast_kz: float; ballast_cz: float; ballast_ky: float; ballast_cy: float
+    ballast_k_shear: float; ballast_c_shear: float; ballast_support_half_spacing: float
+    subgrade_kz: float; subgrade_cz: float
+    # discretisation
+    elements_per_bay: int = 2
+    margin: float = 20.0        # m of track ahead of the leading and behind the trailing wheelset
+    source: str = ""
+
+
+_TRACK_SPEC = {
+    "rail": {"E": "positive", "I_vertical": "positive", "I_lateral": "positive", "I_torsion": "positive",
+             "GK": "positive", "mass_per_m": "positive", "density": "positive", "head_height": "positive",
+             "foot_depth": "positive", "half_spacing": "positive"},
+    "geometry": {"gauge": "positive"},
+    "fastener": {"kz": "positive", "cz": "nonnegative", "ky": "positive", "cy": "nonnegative",
+                 "k_roll": "positive", "c_roll": "nonnegative"},
+    "sleeper": {"spacing": "positive", "mass": "positive", "Ixx": "positive", "length": "positive"},
+    "ballast": {"mass": "positive", "kz": "positive", "cz": "nonnegative", "ky": "positive",
+                "cy": "nonnegative", "k_shear": "nonnegative", "c_shear": "nonnegative",
+                "support_half_spacing": "positive"},
+    "subgrade": {"kz": "positive", "cz": "nonnegative"},
+}
+
+
+def track_from_dict(d: Mapping, src: str) -> TrackParams:
+    allowed = {"name": 0, "source": 0, "notes": 0, **{k: dict(v) for k, v in _TRACK_SPEC.items()},
+               "discretisation": {"elements_per_bay": 0, "margin": 0}}
+    reject_unknown(src, d, allowed)
+    v = {f"{s}.{k}": number(src, d, f"{s}.{k}", rule) for s, t in _TRACK_SPEC.items() for k, rule in t.items()}
+    epb = integer(src, d, "discretisation.elements_per_bay", minimum=1, default=2)
+    return TrackParams(
+        name=text(src, d, "name"), E=v["rail.E"], I_vertical=v["rail.I_vertical"],
+        I_lateral=v["rail.I_lateral"], I_torsion=v["rail.I_torsion"], GK=v["rail.GK"],
+        rail_mass=v["rail.mass_per_m"], rail_density=v["rail.density"], head_height=v["rail.head_height"],
+        foot_depth=v["rail.foot_depth"], rail_half_spacing=v["rail.half_spacing"], gauge=v["geometry.gauge"],
+        pad_kz=v["fastener.kz"], pad_cz=v["fastener.cz"], pad_ky=v["fastener.ky"], pad_cy=v["fastener.cy"],
+        pad_k_roll=v["fastener.k_roll"], pad_c_roll=v["fastener.c_roll"],
+        sleeper_spacing=v["sleeper.spacing"], sleeper_mass=v["sleeper.mass"], sleeper_Ixx=v["sleeper.Ixx"],
+        sleeper_length=v["sleeper.length"], ballast_mass=v["ballast.mass"], ballast_kz=v["ballast.kz"],
+        ballast_cz=v["ballast.cz"], ballast_ky=v["ballast.ky"], ballast_cy=v["ballast.cy"],
+        ballast_k_shear=v["ballast.k_shear"], ballast_c_shear=v["ballast.c_shear"],
+        ballast_support_half_spacing=v["ballast.support_half_spacing"], subgrade_kz=v["subgrade.kz"],
+        subgrade_cz=v["subgrade.cz"], elements_per_bay=epb,
+        margin=number(src, d, "discretisation.margin", default=20.0), source=d.get("source", ""))
+
+
+# --------------------------------------------------------------------------------------------
+# irregularity and scenario
+
+SPECTRA = ("none", "german-low", "german-high", "fra-1", "fra-2", "fra-3", "fra-4", "fra-5", "fra-6",
+           "china-hsr", "file")
+CONTACT_MODELS = ("hertz", "constraint")
+NORMAL_LAWS = ("hertz-zhai", "hertz-exact")
+CREEP_LAWS = ("kalker-she", "kalker-linear", "fastsim-parabolic", "fastsim-elliptic")
+DEFECT_KINDS = ("cosine-pit", "dipped-joint")
+
+
+@dataclass(frozen=True)
+class Defect:
+    kind: str          # cosine-pit | dipped-joint
+    x: float           # start of the defect along the track, m
+    length: float      # cosine pit length L, or half-length of each dipped-joint ramp, m
+    depth: float       # m (pit depth d, or joint dip depth = alpha_total/2 * length)
+    rail: str          # left | right | both
+
+
+@dataclass(frozen=True)
+class IrregularityParams:
+    spectrum: str = "none"
+    seed: int = 1
+    wavelength_min: float = 1.0       # m
+    wavelength_max: float = 120.0     # m
+    components: tuple[str, ...] = ("vertical", "alignment", "cross_level", "gauge")
+    scale: float = 1.0
+    sample_spacing: float = 0.05      # m, grid on which the profile is synthesised and interpolated
+    mu: float = 0.0                   # m, lateral position of the 3-D peak on the rail head
+    sigma: float = math.inf           # m, Gaussian spread across the head; inf = conventional 2-D
+    file: str = ""                    # CSV of measured geometry (spectrum = "file")
+    grid_file: str = ""               # CSV of a user grid w(s) across the rail head (overrides mu/sigma)
+    defects: tuple[Defect, ...] = ()
+
+
+COMPONENTS = ("vertical", "alignment", "cross_level", "gauge")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    source: str
+    base_dir: Path
+    vehicle: VehicleParams
+    track: TrackParams
+    wheel_profile: Path | str     # a file, or 'conical' / 'conical-1:N'
+    rail_profile: Path
+    speed_kmh: float
+    distance_m: float
+    start_x: float
+    contact_model: str
+    dt: float
+    output_interval: float
+    normal_contact: str
+    creep_law: str
+    friction: float
+    poisson: float
+    youngs_modulus: float
+    irregularity: IrregularityParams
+    raw: dict = field(repr=False, compare=False, default_factory=dict)
+
+    @property
+    def speed(self) -> float:
+        """m/s"""
+        return self.speed_kmh / 3.6
+
+    @property
+    def duration(self) -> float:
+        """Simulated time to cover distance_m [s]."""
+        return self.distance_m / self.speed if self.speed > 0 else self.distance_m
+
+
+_SCENARIO_KEYS = {
+    "name": 0, "description": 0, "vehicle": 0, "track": 0, "wheel_profile": 0, "rail_profile": 0,
+    "speed_kmh": 0, "distance_m": 0, "start_x": 0, "contact_model": 0, "dt": 0, "output_interval": 0,
+    "normal_contact": 0, "creep_law": 0, "friction": 0, "poisson": 0, "youngs_modulus": 0,
+    "irregularity": {"spectrum": 0, "seed": 0, "wavelength_min": 0, "wavelength_max": 0, "components": 0,
+                     "scale": 0, "sample_spacing": 0, "mu": 0, "sigma": 0, "file": 0, "grid_file": 0,
+                     "defects": 0},
+}
+
+
+def _irregularity(src: str, d: Mapping) -> IrregularityParams:
+    k = "irregularity"
+    spectrum = choice(src, d, f"{k}.spectrum", SPECTRA, default="none")
+    comps = d.get(k, {}).get("components", list(COMPONENTS))
+    if not isinstance(comps, list) or any(c not in COMPONENTS for c in comps):
+        raise ConfigError(f"{src}: key '{k}.components' must be a list drawn from {list(COMPONENTS)}, got {comps!r}")
+    wl_min = number(src, d, f"{k}.wavelength_min", default=1.0)
+    wl_max = number(src, d, f"{k}.wavelength_max", default=120.0)
+    if wl_max <= wl_min:
+        raise ConfigError(f"{src}: key '{k}.wavelength_max' ({wl_max}) must exceed '{k}.wavelength_min' ({wl_min})")
+    spacing = number(src, d, f"{k}.sample_spacing", default=0.05)
+    if spacing > wl_min / 4:
+        raise ConfigError(f"{src}: key '{k}.sample_spacing' ({spacing} m) must be <= wavelength_min/4 "
+                          f"({wl_min / 4} m) to resolve the band")
+    sig = d.get(k, {}).get("sigma", "inf")
+    sigma = math.inf if sig in ("inf", "infinity") else number(src, d, f"{k}.sigma")
+    file = text(src, d, f"{k}.file", default="-")
+    if spectrum == "file" and file == "-":
+        raise ConfigError(f"{src}: key '{k}.file' is required when '{k}.spectrum' = \"file\"")
+    defects = []
+    raw = d.get(k, {}).get("defects", [])
+    if not isinstance(raw, list):
+        raise ConfigError(f"{src}: key '{k}.defects' must be an array of tables")
+    for i, dd in enumerate(raw):
+        pre = f"{k}.defects[{i}]"
+        if not isinstance(dd, Mapping):
+            raise ConfigError(f"{src}: key '{pre}' must be a table")
+        reject_unknown(src, dd, {"kind": 0, "x": 0, "length": 0, "depth": 0, "rail": 0}, pre + ".")
+        defects.append(Defect(kind=choice(src, dd, "kind", DEFECT_KINDS),
+                              x=number(src, dd, "x", "finite"), length=number(src, dd, "length"),
+                              depth=number(src, dd, "depth", "nonnegative"),
+                              rail=choice(src, dd, "rail", ("left", "right", "both"), default="both")))
+    return IrregularityParams(
+        spectrum=spectrum, seed=integer(src, d, f"{k}.seed", default=1), wavelength_min=wl_min,
+        wavelength_max=wl_max, components=tuple(comps),
+        scale=number(src, d, f"{k}.scale", "nonnegative", default=1.0), sample_spacing=spacing,
+        mu=number(src, d, f"{k}.mu", "finite", default=0.0), sigma=sigma,
+        file="" if file == "-" else file, grid_file=text(src, d, f"{k}.grid_file", default="-").strip("-"),
+        defects=tuple(defects))
+
+
+def parse_override(assignment: str) -> tuple[str, Any]:
+    """``key.sub=value`` -> (dotted key, value); value is read as a TOML literal, else as a string."""
+    if "=" not in assignment:
+        raise ConfigError(f"override '{assignment}' must look like key=value")
+    key, value = assignment.split("=", 1)
+    key = key.strip()
+    try:
+        parsed = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value.strip()
+    return key, parsed
+
+
+def apply_overrides(data: dict, overrides: Mapping[str, Any] | list[str]) -> dict:
+    out = copy.deepcopy(data)
+    items = [parse_override(o) for o in overrides] if isinstance(overrides, list) else list(overrides.items())
+    for key, value in items:
+        node = out
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"override '{key}': '{p}' is not a table")
+        node[parts[-1]] = value
+    return out
+
+
+def scenario_from_dict(d: Mapping, src: str = "<scenario>", base_dir: Path | None = None) -> Scenario:
+    base_dir = base_dir or Path.cwd()
+    reject_unknown(src, d, _SCENARIO_KEYS)
+    vpath = _resolve("vehicles", text(src, d, "vehicle", default="crh"), ".toml", base_dir)
+    tpath = _resolve("tracks", text(src, d, "track", default="zhai-ballasted"), ".toml", base_dir)
+    wheel_name = text(src, d, "wheel_profile", default="MBench_S1002_v3")
+    wheel = wheel_name if wheel_name.startswith("conical") else _resolve("profiles", wheel_name, ".prw", base_dir)
+    rail = _resolve("profiles", text(src, d, "rail_profile", default="MBench_UIC60_v3"), ".prr", base_dir)
+    dt_default = 1e-4
+    contact_model = choice(src, d, "contact_model", CONTACT_MODELS, default="hertz")
+    dt = number(src, d, "dt", default=dt_default)
+    out_int = number(src, d, "output_interval", default=max(1e-3, dt))
+    if out_int < dt * (1 - 1e-9):
+        raise ConfigError(f"{src}: key 'output_interval' ({out_int}) must be >= 'dt' ({dt})")
+    if dt > 0.01:
+        raise ConfigError(f"{src}: key 'dt' ({dt} s) is larger than 0.01 s, beyond any stable use of this model")
+    irr = _irregularity(src, d)
+    if irr.spectrum == "file" and not Path(irr.file).is_absolute():
+        irr = dataclasses.replace(irr, file=str(base_dir / irr.file))
+    if irr.grid_file and not Path(irr.grid_file).is_absolute():
+        irr = dataclasses.replace(irr, grid_file=str(base_dir / irr.grid_file))
+    return Scenario(
+        source=src, base_dir=base_dir,
+        vehicle=vehicle_from_dict(read_toml(vpath), str(vpath)),
+        track=track_from_dict(read_toml(tpath), str(tpath)),
+        wheel_profile=wheel, rail_profile=rail,
+        speed_kmh=number(src, d, "speed_kmh", "nonnegative", default=200.0),
+        distance_m=number(src, d, "distance_m", default=100.0),
+        start_x=number(src, d, "start_x", "finite", default=0.0),
+        contact_model=contact_model, dt=dt, output_interval=out_int,
+        normal_contact=choice(src, d, "normal_contact", NORMAL_LAWS, default="hertz-zhai"),
+        creep_law=choice(src, d, "creep_law", CREEP_LAWS, default="kalker-she"),
+        friction=number(src, d, "friction", default=0.3),
+        poisson=number(src, d, "poisson", "fraction", default=0.3),
+        youngs_modulus=number(src, d, "youngs_modulus", default=2.1e11),
+        irregularity=irr, raw=dict(d))
+
+
+def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | list[str] | None = None) -> Scenario:
+    """Load a scenario file (or preset name from models/scenarios/) and apply dotted overrides."""
+    path = _resolve("scenarios", str(name_or_path), ".toml", Path.cwd())
+    data = read_toml(path)
+    if overrides:
+        data = apply_overrides(data, overrides)
+    return scenario_from_dict(data, str(path), path.parent)

@@ -1,0 +1,195 @@
+"""Wheel–rail contact search on (possibly perturbed) profiles, and contact tables for the 2-D case.
+
+One :class:`ContactGeometry` describes one side (left and right are mirror images in the side frame of
+:mod:`profiles`). For a wheel displaced laterally by ``de`` relative to its rail (towards the track centre),
+rolled by ``phi`` (positive: the track-centre side of the wheelset goes down) and yawed by ``psi``, the
+search evaluates the vertical gap between the wheel's *trace line* and the rail surface at every wheel
+profile point at once (numpy, vectorised over points and over wheels) and returns, per contact zone
+(tread, flange), the point of minimum gap. The rail surface may be perturbed across its width,
+``z_rail(s) - r(x_c, s)``, which is how 3-D irregularities enter (PHYSICS.md §3).
+
+Trace line (Wang 1984; Shabana et al., Railroad Vehicle Dynamics, 2008, ch. 3): on a yawed wheel the
+contact lies at the angle ``tan(theta) = -tan(delta) sin(psi)`` around the axle, not under the axle; it
+leads the axle by ``x = r sin(theta)`` and stands ``r (1 - cos(theta))`` higher.
+
+Two-point contact: tread and flange zones are searched separately; both are returned, and the normal
+contact law decides which carry load (Hertz: every zone with penetration; constraint: gap = 0).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from .config import ConfigError
+from .profiles import Profile
+
+GRID_STEP = 1e-4          # m, resampling step of both profiles (0.1 mm)
+GAUGE_POINT_DEPTH = 0.014  # m below top of rail, where gauge is measured (EN 13848-1)
+OFF_RAIL_GAP = 1.0       # m, gap assigned to wheel points beyond the rail profile
+FLANGE_SLOPE = 0.3        # wheel profile slope above which a point belongs to the flange zone
+
+
+@dataclass
+class ContactPoints:
+    """Per wheel and zone (arrays shape (n, 2): zone 0 = tread, 1 = flange)."""
+    gap: np.ndarray          # vertical gap between wheel and rail surface, m (< 0: overlap)
+    e_wheel: np.ndarray      # contact position on the wheel, from the tape circle, + towards flange, m
+    s_rail: np.ndarray       # contact position on the rail head, from the profile origin, + gauge side, m
+    delta: np.ndarray        # contact angle, rad (+: normal on the wheel points towards track centre)
+    radius: np.ndarray       # rolling radius at the contact, m
+    kappa_wheel: np.ndarray  # transverse curvature of the wheel profile (convex +), 1/m
+    kappa_rail: np.ndarray   # transverse curvature of the rail profile (convex +), 1/m
+    x_lead: np.ndarray       # longitudinal position of the contact ahead of the axle, m
+    arm: np.ndarray          # lateral distance of the contact from the wheelset centre, m
+
+
+def _resample(p: Profile, step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    e = np.arange(p.e[0], p.e[-1], step)
+    z = np.interp(e, p.e, p.z)
+    win = int(round(0.003 / step)) | 1       # 3 mm smoothing window for derivatives
+    dz = savgol_filter(z, win, 3, deriv=1, delta=step, mode="interp")
+    d2z = savgol_filter(z, win, 3, deriv=2, delta=step, mode="interp")
+    return e, z, dz, d2z
+
+
+class ContactGeometry:
+    """Contact search between one wheel profile and one rail profile, in the side frame."""
+
+    def __init__(self, wheel: Profile, rail: Profile, nominal_radius: float, tape_half_distance: float,
+                 gauge: float, step: float = GRID_STEP):
+        self.R0 = nominal_radius
+        self.b0 = tape_half_distance
+        self.step = step
+        ew, zw, dzw, d2zw = _resample(wheel, step)
+        er, zr, dzr, d2zr = _resample(rail, step)
+        # place the rail so that its gauge point (14 mm below top, gauge side) is gauge/2 from the
+        # track centre, i.e. b0 - gauge/2 inwards of the tape circle
+        gauge_side = er > er[np.argmin(zr)]
+        if not np.any(gauge_side & (zr >= GAUGE_POINT_DEPTH)):
+            raise ConfigError(f"rail profile {rail.name}: no gauge point {GAUGE_POINT_DEPTH * 1e3} mm below top")
+        i_gp = np.argmax(gauge_side & (zr >= GAUGE_POINT_DEPTH))
+        e_gp = np.interp(GAUGE_POINT_DEPTH, [zr[i_gp - 1], zr[i_gp]], [er[i_gp - 1], er[i_gp]])
+        self.rail_shift = (self.b0 - gauge / 2.0) - e_gp     # tape frame = rail frame + shift
+        self.ew, self.zw, self.dzw = ew, zw, dzw
+        self.kw = -d2zw / (1 + dzw ** 2) ** 1.5
+        self.er0 = er[0] + self.rail_shift                   # rail grid start in the tape frame
+        self.zr, self.dzr = zr, dzr
+        self.kr = d2zr / (1 + dzr ** 2) ** 1.5
+        self.n_rail = zr.size
+        # flange zone: wheel points inwards of the first point steeper than FLANGE_SLOPE
+        inner = (ew > 0) & (dzw > FLANGE_SLOPE)
+        self.e_split = ew[np.argmax(inner)] if inner.any() else ew[-1] + 1.0
+        self.zone = (ew > self.e_split).astype(int)
+        self.gap_ref = 0.0
+        self.gap_ref = float(self.search(np.zeros(1)).gap.min())
+
+    # ---------------------------------------------------------------------------------------
+    def rail_grid(self) -> np.ndarray:
+        """Lateral coordinates s of the rail grid (rail-profile frame) for perturbations r(x, s), m."""
+        return self.er0 - self.rail_shift + self.step * np.arange(self.n_rail)
+
+    def search(self, de, phi=None, psi=None, rail_perturbation=None) -> ContactPoints:
+        """Contact points for n wheels.
+
+        de: (n,) lateral displacement of the wheel relative to the rail, + towards the track centre, m.
+        phi, psi: (n,) roll and yaw in the side frame, rad. rail_perturbation: (n, n_rail) or (n_rail,)
+        upward displacement of the rail surface on :meth:`rail_grid`, m (a 3-D irregularity).
+        """
+        de = np.atleast_1d(np.asarray(de, float))
+        n = de.size
+        phi = np.zeros(n) if phi is None else np.broadcast_to(np.asarray(phi, float), (n,))
+        psi = np.zeros(n) if psi is None else np.broadcast_to(np.asarray(psi, float), (n,))
+        ew, zw, dzw = self.ew, self.zw, self.dzw
+        radius = self.R0 + zw
+        theta = -np.arctan(dzw[None, :] * np.sin(psi)[:, None])           # trace line
+        e_tape = (ew[None, :] + de[:, None] - self.R0 * phi[:, None]
+                  + np.sin(psi)[:, None] * radius[None, :] * np.sin(theta))
+        depth_w = zw[None, :] - (self.b0 - ew)[None, :] * phi[:, None] - radius * (1 - np.cos(theta))
+        u = (e_tape - self.er0) / self.step
+        i = np.clip(u.astype(int), 0, self.n_rail - 2)
+        w = np.clip(u - i, 0.0, 1.0)
+        depth_r = self.zr[i] * (1 - w) + self.zr[i + 1] * w
+        if rail_perturbation is not None:
+            rp = np.broadcast_to(rail_perturbation, (n, self.n_rail))
+            rows = np.arange(n)[:, None]
+            depth_r = depth_r - (rp[rows, i] * (1 - w) + rp[rows, i + 1] * w)
+        off_rail = (u < 0) | (u > self.n_rail - 1)
+        gap = np.where(off_rail, OFF_RAIL_GAP, depth_r - depth_w - self.gap_ref)
+        return self._minima(gap, e_tape, theta, radius, rail_perturbation is not None)
+
+    def _minima(self, gap, e_tape, theta, radius, perturbed) -> ContactPoints:
+        n, m = gap.shape
+        out = {k: np.empty((n, 2)) for k in ContactPoints.__dataclass_fields__}
+        rows = np.arange(n)
+        at_split = []
+        for zone in (0, 1):
+            cols = np.nonzero(self.zone == zone)[0]
+            g = gap[:, cols]
+            j_raw = np.argmin(g, axis=1)
+            # a zone whose minimum sits on the tread/flange split has no contact of its own there
+            at_split.append(j_raw == (cols.size - 1 if zone == 0 else 0))
+            j = np.clip(j_raw, 1, cols.size - 2)
+            k = cols[j]
+            g0, gm, gp = gap[rows, k - 1], gap[rows, k], gap[rows, k + 1]
+            curv = gp - 2 * gm + g0
+            ok = curv > 0
+            frac = np.where(ok, np.clip(0.5 * (g0 - gp) / np.where(ok, curv, 1.0), -0.5, 0.5), 0.0)
+            out["gap"][:, zone] = np.where(ok, gm - 0.25 * (g0 - gp) * frac, gm)
+            ew = self.ew[k] + frac * self.step
+            et = e_tape[rows, k] + frac * (e_tape[rows, k + 1] - e_tape[rows, k - 1]) * 0.5
+            out["e_wheel"][:, zone] = ew
+            s = et - self.rail_shift
+            out["s_rail"][:, zone] = s
+            ir = np.clip((et - self.er0) / self.step, 0, self.n_rail - 1)
+            grid = np.arange(self.n_rail)
+            slope_w = np.interp(ew, self.ew, self.dzw)
+            # contact angle: slope of the common tangent. On the unperturbed rail the rail slope is
+            # used (smoother); on a perturbed rail the wheel slope, which the contact must match.
+            slope = slope_w if perturbed else np.interp(ir, grid, self.dzr)
+            out["delta"][:, zone] = np.arctan(slope)
+            out["radius"][:, zone] = self.R0 + np.interp(ew, self.ew, self.zw)
+            out["kappa_wheel"][:, zone] = np.interp(ew, self.ew, self.kw)
+            out["kappa_rail"][:, zone] = np.interp(ir, grid, self.kr)
+            out["x_lead"][:, zone] = radius[k] * np.sin(theta[rows, k])
+            out["arm"][:, zone] = self.b0 - ew
+        # both minima on the split: one contact there, kept by the zone with the smaller gap
+        both = at_split[0] & at_split[1]
+        tread_wins = out["gap"][:, 0] <= out["gap"][:, 1]
+        out["gap"][:, 0] = np.where(at_split[0] & ~(both & tread_wins), OFF_RAIL_GAP, out["gap"][:, 0])
+        out["gap"][:, 1] = np.where(at_split[1] & ~(both & ~tread_wins), OFF_RAIL_GAP, out["gap"][:, 1])
+        return ContactPoints(**out)
+
+
+class ContactTable:
+    """Contact points tabulated over the lateral displacement ``de`` (no roll, yaw or perturbation).
+
+    The accelerator for 2-D irregularities (PHYSICS.md §3). Roll enters afterwards through the gap as a
+    rigid rotation about the wheelset centre (``gap += arm * phi``); the lateral shift from roll
+    (``R0 phi``, < 1 mm) is added to ``de`` by the caller.
+    """
+
+    def __init__(self, geometry: ContactGeometry, de_max: float = 0.025, step: float = 5e-5):
+        self.geometry = geometry
+        self.de0, self.step = -de_max, step
+        self.de = np.arange(-de_max, de_max + step / 2, step)
+        pts = geometry.search(self.de)
+        self.names = tuple(ContactPoints.__dataclass_fields__)
+        self.fields = {k: getattr(pts, k) for k in self.names}
+        self.stack = np.stack([self.fields[k] for k in self.names], axis=1)   # (n_de, field, zone)
+        self.n = self.de.size
+
+    def lookup(self, de: np.ndarray) -> ContactPoints:
+        u = (np.asarray(de, float) - self.de0) / self.step
+        i = np.clip(u.astype(int), 0, self.n - 2)
+        w = np.clip(u - i, 0.0, 1.0)[:, None, None]
+        v = self.stack[i] * (1 - w) + self.stack[i + 1] * w
+        return ContactPoints(*(v[:, j] for j in range(len(self.names))))
+
+    def flange_contact_shift(self) -> float:
+        """Smallest outward shift |de| [m] at which the flange zone becomes the closest contact."""
+        gap = self.fields["gap"]
+        outward = self.de <= 0
+        jump = outward & (gap[:, 1] < gap[:, 0])
+        return float(-self.de[jump].max()) if jump.any() else float("inf")

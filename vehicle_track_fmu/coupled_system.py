@@ -1,0 +1,199 @@
+"""The vehicle–track system both coupling strategies share: bodies, track window, profiles, irregularity.
+
+A coupling strategy (Hertz spring + explicit scheme in :mod:`hertz_coupling`; rigid constraint +
+implicit scheme to come) subclasses :class:`VehicleTrackSystem` and implements ``step()``. This class
+owns the state layout, the moving track window, the static equilibrium, the contact evaluation
+(geometry → Hertz normal force → creep) and the outputs, so that the strategies differ only in how
+the normal force is obtained and how time advances.
+
+Positions along the track are absolute [m]; ``start_x`` is the position of the leading wheelset at
+t = 0. The car body centre is at ``x_c = start_x - (lc + lt) + V t``.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import G_ACC, Scenario
+from .contact_geometry import ContactGeometry, ContactTable
+from .irregularity import RailIrregularity
+from .normal_contact import hertz_ellipse, hertz_force, relative_curvatures, zhai_coefficient
+from .profiles import load_wheel_profile, read_profile
+from .track import Track
+from .vehicle import N_DOF, Vehicle, dof
+from .wheel_rail import (IS_LEFT, N_WHEELS, SIGMA, WHEELSET_OF_WHEEL, Y_SIDE, ContactForces, CreepModel,
+                         WheelKinematics, creepages, resolve_forces, wheel_outputs,
+                         wheelset_generalised_forces)
+
+TAPE_TO_BACK = 0.070        # m, tape circle to wheel back face (S1002, EN 13715)
+FLANGE_BACK_SPACING = 1.360  # m, back-to-back distance of the wheels (Manchester benchmark vehicle)
+
+
+@dataclass
+class ExternalInputs:
+    """Inputs from outside (another FMU): per wheel (8,) added irregularity and per bogie side force."""
+    irr_z: np.ndarray = field(default_factory=lambda: np.zeros(N_WHEELS))     # m, up +
+    irr_y: np.ndarray = field(default_factory=lambda: np.zeros(N_WHEELS))     # m, right +
+    irr_z_rate: np.ndarray = field(default_factory=lambda: np.zeros(N_WHEELS))  # m/s
+    irr_y_rate: np.ndarray = field(default_factory=lambda: np.zeros(N_WHEELS))  # m/s
+    actuator: np.ndarray = field(default_factory=lambda: np.zeros(4))         # N: b1.L, b1.R, b2.L, b2.R
+
+
+class VehicleTrackSystem:
+    """Shared model data and contact evaluation; subclasses implement ``step()``."""
+
+    def __init__(self, scenario: Scenario, profile: bool = False):
+        self.sc = scenario
+        vp, tp = scenario.vehicle, scenario.track
+        self.vehicle = Vehicle(vp)
+        self.R0 = vp.wheel_radius
+        self.half_span = vp.bogie_half_spacing + vp.half_wheelbase
+        self.track = Track(tp, 2 * self.half_span)
+        wheel = load_wheel_profile(scenario.wheel_profile)
+        rail = read_profile(scenario.rail_profile, "rail")
+        self.conical = wheel.name.startswith("conical")
+        b0 = FLANGE_BACK_SPACING / 2 + TAPE_TO_BACK
+        self.b0 = b0
+        self.geometry = ContactGeometry(wheel, rail, self.R0, b0, tp.gauge)
+        self.table = ContactTable(self.geometry)
+        self.creep = CreepModel(scenario.creep_law, scenario.friction,
+                                scenario.youngs_modulus / (2 * (1 + scenario.poisson)),
+                                scenario.youngs_modulus, scenario.poisson)
+        self.V = scenario.speed
+        self.dt = scenario.dt
+        self.static_load = vp.static_wheel_load
+        # geometry of wheels in the vehicle
+        self.x_wheel_rel = np.repeat(self.vehicle.wheelset_x, 2)         # wheel x relative to car body centre
+        self.i_y = np.array([dof(f"ws{j}", "y") for j in range(1, 5)])
+        self.i_z = self.i_y + 1
+        self.i_roll = self.i_y + 2
+        self.i_spin = self.i_y + 3
+        self.i_yaw = self.i_y + 4
+        self.ws_dofs = np.concatenate([np.arange(i, i + 5) for i in self.i_y])
+        # secondary actuator force maps (relative vertical displacement car body − bogie)
+        self.act_map = np.stack([self.vehicle.secondary_jacobian(b, s) for b in (1, 2) for s in (-1.0, 1.0)])
+        # track window and irregularity range
+        self.a = tp.sleeper_spacing
+        self.L_window = self.track.n_bays * self.a
+        self.x_c0 = scenario.start_x - self.half_span
+        self.x_c = self.x_c0
+        self.x_w0 = math.floor((self.x_c - self.L_window / 2) / self.a) * self.a
+        x_lo = self.x_c0 - self.half_span - 5.0
+        x_hi = self.x_c0 + self.half_span + max(scenario.distance_m, 1.0) + 5.0
+        self.irregularity = RailIrregularity(scenario.irregularity, x_lo, x_hi)
+        self.cross_w_grid = self.irregularity.cross_weight(self.geometry.rail_grid())
+        self.is_3d = self.irregularity.is_3d
+        self.rail_index = np.where(IS_LEFT, 0, 1)
+        self.inputs = ExternalInputs()
+        self.t = 0.0
+        self.n_steps = 0
+        self.profile = profile
+        self.timing = {k: 0.0 for k in ("contact_geometry", "normal_and_creep", "vehicle", "track", "other")}
+        self.last = {}
+
+    # ---- window ----------------------------------------------------------------------------
+    def shift_window_if_needed(self, arrays: list[np.ndarray]) -> bool:
+        """Move the window one bay forward when the vehicle has advanced a sleeper spacing."""
+        shifted = False
+        while self.x_c - self.x_w0 >= self.L_window / 2 + self.a:
+            blk = self.track.block
+            for arr in arrays:
+                arr[:-blk] = arr[blk:].copy()
+                arr[-blk:] = 0.0
+            self.x_w0 += self.a
+            shifted = True
+        return shifted
+
+    def wheel_x(self) -> np.ndarray:
+        return self.x_c + self.x_wheel_rel
+
+    # ---- contact evaluation -------------------------------------------------------------------
+    def rail_at_wheels(self, u, v):
+        """Rail displacements and velocities at the eight contact sections; also the interpolation."""
+        interp = self.track.rail_interpolation(self.wheel_x() - self.x_w0, self.rail_index)
+        idx, Nw, Nv, Nphi = interp
+        ui, vi = u[idx], v[idx]
+        return ((Nw * ui).sum(1), (Nw * vi).sum(1), (Nv * ui).sum(1), (Nv * vi).sum(1),
+                (Nphi * ui).sum(1), (Nphi * vi).sum(1), interp)
+
+    def wheel_kinematics(self, q, qd, z_offset, rail) -> WheelKinematics:
+        w, wd, vv, vd, ph, phd, _ = rail
+        ws = WHEELSET_OF_WHEEL
+        return WheelKinematics(
+            y=q[self.i_y][ws], yd=qd[self.i_y][ws], z=q[self.i_z][ws] + z_offset[ws], zd=qd[self.i_z][ws],
+            roll=q[self.i_roll][ws], rolld=qd[self.i_roll][ws], spind=qd[self.i_spin][ws],
+            yaw=q[self.i_yaw][ws], yawd=qd[self.i_yaw][ws], rail_w=w, rail_wd=wd, rail_v=vv, rail_vd=vd,
+            rail_phi=ph, rail_phid=phd, speed=self.V)
+
+    def contact_geometry(self, kin: WheelKinematics, irr):
+        """Contact points per wheel and zone, and the vertical gap including all motions [m]."""
+        h_head = self.sc.track.head_height
+        y_rail_head = kin.rail_v + h_head * kin.rail_phi + irr["y"]
+        phi_loc = SIGMA * kin.roll
+        de = SIGMA * (kin.y - y_rail_head)
+        if self.is_3d:
+            r0 = irr["r"]
+            pert = r0[:, None] * self.cross_w_grid[None, :]
+            geo = self.geometry.search(de, phi_loc, SIGMA * kin.yaw, pert)
+            gap = geo.gap
+        else:
+            geo = self.table.lookup(de - self.R0 * phi_loc)
+            gap = geo.gap + geo.arm * phi_loc[:, None] - irr["r"][:, None]
+        # rail surface under the contact moves with the rail centre line and its roll
+        dy = Y_SIDE[:, None] * (self.b0 - geo.e_wheel - self.sc.track.rail_half_spacing)
+        gap = gap - kin.z[:, None] + kin.rail_w[:, None] + dy * kin.rail_phi[:, None]
+        arm_signed = Y_SIDE[:, None] * geo.arm
+        return geo, gap, arm_signed, dy
+
+    def hertz_coefficient(self, geo):
+        if self.sc.normal_contact == "hertz-zhai":
+            return zhai_coefficient(geo.radius, self.conical)
+        A, B = relative_curvatures(geo.radius, geo.delta, geo.kappa_wheel, geo.kappa_rail)
+        # exact Hertz: approach δ = G N^(2/3) with G independent of N
+        _, _, delta_ref, _ = hertz_ellipse(np.full(A.shape, 1.0e5), A, B, self.sc.youngs_modulus,
+                                           self.sc.poisson)
+        return delta_ref / (1.0e5 ** (2 / 3))
+
+    def tangential(self, kin, geo, N, arm_signed, irr, dy):
+        a, b = self.creep.ellipse(N, geo.radius, geo.delta, geo.kappa_wheel, geo.kappa_rail)
+        head_vd = kin.rail_vd + self.sc.track.head_height * kin.rail_phid
+        contact_wd = kin.rail_wd[:, None] + dy * kin.rail_phid[:, None]
+        xi, eta, spin = creepages(kin, geo.radius, geo.delta, self.R0, arm_signed,
+                                  self.V * irr["y_x"] + irr["y_rate_in"], self.V * irr["r_x"] + irr["r_rate_in"],
+                                  head_vd, contact_wd)
+        Fxi, Feta, Ms = self.creep.forces(xi, eta, spin, N, a, b)
+        fx, fy, fz = resolve_forces(N, Fxi, Feta, Ms, geo.delta)
+        return ContactForces(N=N, Fxi=Fxi, Feta=Feta, Ms=Ms, fx=fx, fy=fy, fz=fz, xi=xi, eta=eta, spin=spin,
+                             a=a, b=b, penetration=np.zeros_like(N))
+
+    def irregularity_at_wheels(self):
+        s = self.irregularity.sample(self.wheel_x(), IS_LEFT)
+        inp = self.inputs
+        return {"r": s.r + inp.irr_z, "r_x": s.r_x, "r_xx": s.r_xx, "y": s.y + inp.irr_y, "y_x": s.y_x,
+                "r_rate_in": inp.irr_z_rate, "y_rate_in": inp.irr_y_rate}
+
+    def rail_forces(self, f: ContactForces, interp, dy) -> np.ndarray:
+        """Generalised track load vector from the forces the wheels exert on the rails."""
+        idx, Nw, Nv, Nphi = interp
+        Fz = -f.fz.sum(1)                                   # on the rail, down +
+        Fy = -f.fy.sum(1)
+        Mx = (-dy * f.fz).sum(1) + self.sc.track.head_height * Fy     # M_x = Δy F_z - z F_y, z = -h
+        vals = Nw * Fz[:, None] + Nv * Fy[:, None] + Nphi * Mx[:, None]
+        return np.bincount(idx.ravel(), weights=vals.ravel(), minlength=self.track.n)
+
+    def vehicle_load(self, f: ContactForces, geo, arm_signed) -> np.ndarray:
+        gen = wheelset_generalised_forces(f, geo.radius, geo.x_lead, arm_signed, geo.delta)
+        F = np.zeros(N_DOF)
+        F[self.ws_dofs] = gen.ravel()
+        F += self.act_map.T @ (-self.inputs.actuator)       # actuator pushes car body up (−z), bogie down
+        return F
+
+    # ---- outputs ---------------------------------------------------------------------------
+    def record(self, f, geo, irr, extra):
+        per_wheel, H = wheel_outputs(f, geo, self.static_load)
+        per_wheel["a_irr"] = self.V ** 2 * irr["r_xx"]
+        per_wheel["penetration"] = f.penetration.max(1)
+        self.last = {"wheel": per_wheel, "H": H, **extra}

@@ -1,0 +1,108 @@
+"""Hertz normal contact: Zhai's empirical coefficient and exact Hertz from profile curvatures.
+
+Exact Hertz (Johnson, Contact Mechanics, 1985, §4.2, eqs. 4.36–4.41): with relative curvatures A (rolling
+direction) and B (lateral), ``cos(theta) = |B - A| / (A + B)``, the ellipse eccentricity e solves
+``(B/A) = [E(e)/(1 - e^2) - K(e)] / [K(e) - E(e)]`` (semi-axis a along the smaller curvature);
+then ``m = (2 E(e) / (pi (1 - e^2)))^(1/3)``, ``n = m sqrt(1 - e^2)``,
+``a, b = m, n * [3 pi N (k1 + k2) / (4 (A + B))]^(1/3)`` with ``k_i = (1 - nu_i^2) / (pi E_i)``, approach
+``delta = p0 b K(e) / E*`` and ``p0 = 3 N / (2 pi a b)``.
+
+Zhai's coefficient (Zhai, Vehicle–Track Coupled Dynamics, 2020, §2.4): ``P = (delta / G)^(3/2)`` with
+``G = 4.57e-8 R^-0.149`` (conical tread) or ``3.86e-8 R^-0.115`` (worn / LM-type tread) m/N^(2/3).
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.special import ellipe, ellipk
+
+
+def zhai_coefficient(radius_m, conical: bool) -> np.ndarray:
+    """Zhai's Hertz coefficient G [m/N^(2/3)] for wheel radius R [m]."""
+    r = np.asarray(radius_m, float)
+    return 4.57e-8 * r ** -0.149 if conical else 3.86e-8 * r ** -0.115
+
+
+def hertz_force(penetration_m, G) -> np.ndarray:
+    """Normal force [N] from normal penetration [m]: (delta/G)^1.5 for delta > 0, else 0."""
+    d = np.maximum(np.asarray(penetration_m, float), 0.0)
+    return (d / G) ** 1.5
+
+
+def _ratio_equation(e2: float, ratio: float) -> float:
+    # (B/A) as a function of e^2 (scipy's ellipk/ellipe take the parameter m = e^2)
+    K, E = ellipk(e2), ellipe(e2)
+    return (E / (1 - e2) - K) / (K - E) - ratio
+
+
+@lru_cache(maxsize=4096)
+def _eccentricity_sq(ratio_rounded: float) -> float:
+    if ratio_rounded <= 1.0 + 1e-12:
+        return 0.0
+    return brentq(_ratio_equation, 1e-12, 1 - 1e-14, args=(ratio_rounded,), xtol=1e-15, rtol=1e-14)
+
+
+_THETA_TABLE = None
+
+
+def _mn_table():
+    """Tabulate m, n, K-factor against B/A >= 1 on a log grid (for fast vectorised lookup)."""
+    global _THETA_TABLE
+    if _THETA_TABLE is None:
+        lr = np.linspace(0.0, np.log(2.0e4), 4001)
+        ratio = np.exp(lr)
+        e2 = np.array([_eccentricity_sq(float(r)) for r in ratio])
+        E = ellipe(e2)
+        K = ellipk(e2)
+        m = (2 * E / (np.pi * (1 - e2))) ** (1 / 3)
+        n = m * np.sqrt(1 - e2)
+        _THETA_TABLE = (lr, m, n, K)
+    return _THETA_TABLE
+
+
+def hertz_mn(theta_deg: float) -> tuple[float, float]:
+    """Hertz coefficients (m, n) for the auxiliary angle theta [deg] (exact, via elliptic integrals)."""
+    c = np.cos(np.radians(theta_deg))
+    ratio = (1 + c) / (1 - c) if c < 1 else np.inf          # B/A with A <= B
+    e2 = _eccentricity_sq(float(ratio))
+    E = ellipe(e2)
+    m = (2 * E / (np.pi * (1 - e2))) ** (1 / 3)
+    return float(m), float(m * np.sqrt(1 - e2))
+
+
+def hertz_ellipse(N, A, B, E_modulus: float, poisson: float):
+    """Exact Hertz ellipse for normal force N [N] and relative curvatures A, B [1/m] (arrays).
+
+    Returns (a_major_along_A, b_along_B, approach_delta [m], p0 [Pa]); 'a' is the semi-axis in the
+    direction of curvature A. Both bodies steel with the given E [Pa] and nu.
+    """
+    N = np.asarray(N, float)
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    e_star = E_modulus / (2 * (1 - poisson ** 2))            # 1/E* = 2 (1 - nu^2)/E
+    lr, m_t, n_t, K_t = _mn_table()
+    small, large = np.minimum(A, B), np.maximum(A, B)
+    x = np.clip(np.log(large / small), 0, lr[-1])
+    m = np.interp(x, lr, m_t)
+    n = np.interp(x, lr, n_t)
+    K = np.interp(x, lr, K_t)
+    s = np.cbrt(3 * N / (4 * (A + B) * e_star))             # [3 pi N (k1+k2) / (4 (A+B))]^(1/3)
+    major, minor = m * s, n * s                              # major axis along the smaller curvature
+    a = np.where(A <= B, major, minor)
+    b = np.where(A <= B, minor, major)
+    p0 = 3 * N / (2 * np.pi * np.maximum(a * b, 1e-30))
+    delta = p0 * minor * K / e_star
+    return a, b, delta, p0
+
+
+def relative_curvatures(rolling_radius, contact_angle, kappa_wheel, kappa_rail, b_min: float = 0.05):
+    """A (rolling direction) and B (lateral) [1/m] for wheel radius r and transverse curvatures.
+
+    The wheel's rolling-direction curvature in the contact's normal plane is cos(delta)/r; the rail is
+    straight along x. B is floored at ``b_min`` (conformal contact is outside Hertz's validity).
+    """
+    A = 0.5 * np.cos(contact_angle) / rolling_radius
+    B = np.maximum(0.5 * (np.asarray(kappa_wheel) + np.asarray(kappa_rail)), b_min)
+    return A, B

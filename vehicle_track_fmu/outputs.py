@@ -1,0 +1,88 @@
+"""Output variables: names, units, descriptions (they become FMU variable names and CSV columns).
+
+Signs: the track frame of :mod:`vehicle` (x forward, y right, z down). Wheel–rail forces are those the
+wheel exerts on the rail: Q vertical, compressive positive; Y lateral, positive towards the field side
+(the flange pushing the rail outwards); H the wheelset's lateral force on the track, positive to the
+right. Accelerations are positive downward (z) and to the right (y).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .wheel_rail import WHEEL_NAMES
+
+
+@dataclass(frozen=True)
+class OutputVariable:
+    name: str
+    unit: str
+    description: str
+
+
+_PER_WHEEL = (
+    ("Q", "N", "vertical wheel–rail force on the rail, compressive positive"),
+    ("Y", "N", "lateral wheel–rail force on the rail, positive towards the field side"),
+    ("YQ", "1", "derailment quotient Y/Q (0 while Q ≤ 1 N)"),
+    ("dQQ", "1", "wheel unloading ratio (Q0 − Q)/Q0, Q0 = static wheel load"),
+    ("s_rail", "m", "contact position on the rail head, from the rail-profile origin, + towards the gauge side"),
+    ("e_wheel", "m", "contact position on the wheel, from the tape circle, + towards the flange"),
+    ("delta", "rad", "contact angle of the (larger-force) contact"),
+    ("jump", "1", "1 while the wheel is separated from the rail (Q = 0), else 0"),
+    ("two_point", "1", "1 while tread and flange both carry load"),
+    ("N", "N", "normal contact force, sum over contact zones"),
+    ("xi", "1", "longitudinal creepage"),
+    ("eta", "1", "lateral creepage"),
+    ("spin", "1/m", "spin creepage"),
+    ("Fx", "N", "longitudinal creep force on the wheel"),
+    ("Fy", "N", "lateral creep force on the wheel, in the contact plane, + towards the track centre"),
+    ("a_irr", "m/s2", "irregularity acceleration seen by the wheel, d²r/dt² (up +)"),
+    ("penetration", "m", "Hertz normal penetration (0 for the constraint model)"),
+)
+
+_GLOBAL = (
+    ("carbody.az", "m/s2", "car body vertical acceleration at its centre of gravity, down +"),
+    ("carbody.ay", "m/s2", "car body lateral acceleration at its centre of gravity, right +"),
+    ("rail.L.az_ws1", "m/s2", "left rail vertical acceleration under wheelset 1, down +"),
+    ("rail.L.ay_ws1", "m/s2", "left rail lateral acceleration under wheelset 1, right +"),
+    ("rail.L.w_ws1", "m", "left rail vertical displacement under wheelset 1, down +"),
+    ("x_vehicle", "m", "position of the leading wheelset along the track"),
+)
+
+
+def output_variables() -> list[OutputVariable]:
+    out = []
+    for w in WHEEL_NAMES:
+        for key, unit, desc in _PER_WHEEL:
+            out.append(OutputVariable(f"{w}.{key}", unit, f"{w}: {desc}"))
+    for j in range(1, 5):
+        out.append(OutputVariable(f"ws{j}.H", "N", f"wheelset {j}: lateral axle force on the track, right +"))
+    for name, unit, desc in _GLOBAL:
+        out.append(OutputVariable(name, unit, desc))
+    return out
+
+
+OUTPUTS = output_variables()
+OUTPUT_NAMES = [o.name for o in OUTPUTS]
+PER_WHEEL_KEYS = [k for k, _, _ in _PER_WHEEL]
+
+
+def sperling_weighting(f_hz: np.ndarray, direction: str) -> np.ndarray:
+    """Sperling frequency weighting B(f) (PHYSICS.md §9): lateral; vertical = lateral / 1.25."""
+    f = np.asarray(f_hz, float)
+    B = 0.737 * np.sqrt((1.911 * f ** 2 + (0.25 * f ** 2) ** 2)
+                        / ((1 - 0.277 * f ** 2) ** 2 + (1.563 * f - 0.0368 * f ** 3) ** 2))
+    return B / 1.25 if direction == "vertical" else B
+
+
+def sperling_index(acc_m_s2: np.ndarray, dt: float, direction: str) -> float:
+    """Sperling ride index Wz = (Σ a_i³ B(f_i)³ ...)^(1/10) over the spectrum of the record, a in cm/s²."""
+    a = np.asarray(acc_m_s2, float) * 100.0
+    a = a - a.mean()
+    spec = np.fft.rfft(a) * 2 / a.size
+    f = np.fft.rfftfreq(a.size, dt)
+    amp = np.abs(spec)
+    sel = (f >= 0.5) & (f <= 30)
+    return float(np.sum((amp[sel] ** 3) * sperling_weighting(f[sel], direction) ** 3 / np.maximum(f[sel], 1e-9))
+                 ** 0.1 * 0.896)

@@ -1,0 +1,159 @@
+"""Stepping simulator: ``Simulator(scenario).advance_to(t, inputs)``; ``simulate(scenario)`` for runs.
+
+The internal step Δt is the scenario's ``dt`` and independent of the caller's step: ``advance_to(t)``
+takes internal steps up to the internal grid point nearest to t (so any communication step, regular or
+not, works; outputs are those of that grid point, at most Δt/2 away). External inputs are held
+constant over the call; their rates are taken from the change since the previous call (backward
+difference), which is how irregularity supplied by another FMU gets its time derivative.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import Mapping
+
+import numpy as np
+
+from .config import ConfigError, Scenario, load_scenario
+from .coupled_system import ExternalInputs
+from .outputs import OUTPUT_NAMES, PER_WHEEL_KEYS
+from .wheel_rail import WHEEL_NAMES
+
+INPUT_NAMES = ([f"{w}.irr_z" for w in WHEEL_NAMES] + [f"{w}.irr_y" for w in WHEEL_NAMES]
+               + [f"bogie{b}.{s}.F_act" for b in (1, 2) for s in ("L", "R")])
+
+
+class SimulationError(RuntimeError):
+    """The model cannot continue (diverged, left its irregularity range, invalid input)."""
+
+
+def build_model(scenario: Scenario, profile: bool = False):
+    if scenario.contact_model == "hertz":
+        from .hertz_coupling import HertzCoupledModel
+        return HertzCoupledModel(scenario, profile)
+    raise ConfigError(f"{scenario.source}: contact_model '{scenario.contact_model}' is not available yet")
+
+
+class Simulator:
+    """A vehicle–track model advanced from outside, with named inputs and outputs."""
+
+    def __init__(self, scenario: Scenario, profile: bool = False):
+        self.scenario = scenario
+        self.model = build_model(scenario, profile)
+        self.dt = scenario.dt
+        self._inputs = np.zeros(len(INPUT_NAMES))
+        self._inputs_prev = np.zeros(len(INPUT_NAMES))
+        self._t_inputs_prev = 0.0
+
+    @property
+    def time(self) -> float:
+        return self.model.t
+
+    def set_inputs(self, values: Mapping[str, float]) -> None:
+        for k, v in values.items():
+            try:
+                i = INPUT_NAMES.index(k)
+            except ValueError:
+                raise ConfigError(f"unknown input '{k}'") from None
+            if not math.isfinite(v):
+                raise SimulationError(f"input '{k}' is not finite ({v})")
+            self._inputs[i] = float(v)
+
+    def _apply_inputs(self, t_target: float):
+        h = t_target - self._t_inputs_prev
+        rate = (self._inputs - self._inputs_prev) / h if h > 0 else np.zeros_like(self._inputs)
+        n = len(WHEEL_NAMES)
+        self.model.inputs = ExternalInputs(irr_z=self._inputs[:n].copy(), irr_y=self._inputs[n:2 * n].copy(),
+                                           irr_z_rate=rate[:n], irr_y_rate=rate[n:2 * n],
+                                           actuator=self._inputs[2 * n:].copy())
+
+    def advance_to(self, t: float, inputs: Mapping[str, float] | None = None) -> None:
+        """Advance to the internal grid point nearest to t [s] with inputs held over the interval."""
+        if not math.isfinite(t):
+            raise SimulationError(f"target time {t} is not finite")
+        if inputs:
+            self.set_inputs(inputs)
+        n_target = int(math.floor(t / self.dt + 0.5))
+        if n_target < self.model.n_steps:
+            raise SimulationError(f"cannot go back in time: at t = {self.time} s, asked for {t} s")
+        self._apply_inputs(t)
+        while self.model.n_steps < n_target:
+            self.model.step()
+        self._inputs_prev = self._inputs.copy()
+        self._t_inputs_prev = t
+        if not np.all(np.isfinite(self.model.q)):
+            raise SimulationError(f"the model diverged at t = {self.time:.6f} s (dt = {self.dt} s too large "
+                                  f"for the {self.scenario.contact_model} model?)")
+
+    def outputs(self) -> dict[str, float]:
+        m = self.model
+        last = m.last
+        out = {}
+        wheel = last["wheel"]
+        for i, w in enumerate(WHEEL_NAMES):
+            for k in PER_WHEEL_KEYS:
+                out[f"{w}.{k}"] = float(wheel[k][i])
+        for j in range(4):
+            out[f"ws{j + 1}.H"] = float(last["H"][j])
+        from .vehicle import dof
+        out["carbody.az"] = float(m.qdd[dof("carbody", "z")])
+        out["carbody.ay"] = float(m.qdd[dof("carbody", "y")])
+        out["rail.L.az_ws1"] = last["rail_az_ws1_L"]
+        out["rail.L.ay_ws1"] = last["rail_ay_ws1_L"]
+        out["rail.L.w_ws1"] = last["rail_w_ws1_L"]
+        out["x_vehicle"] = float(m.x_c + m.half_span)
+        return out
+
+    def output_vector(self) -> np.ndarray:
+        o = self.outputs()
+        return np.array([o[k] for k in OUTPUT_NAMES])
+
+
+class Progress:
+    """A minimal progress bar on stderr (only when stderr is a terminal, or forced)."""
+
+    def __init__(self, total: float, enabled: bool):
+        self.total, self.enabled, self.t0, self.last = total, enabled, time.perf_counter(), -1.0
+
+    def update(self, done: float):
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self.last < 0.5 and done < self.total:
+            return
+        self.last = now
+        frac = min(done / self.total, 1.0) if self.total > 0 else 1.0
+        el = now - self.t0
+        eta = el / frac - el if frac > 0 else float("nan")
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r[{bar:<30}] {100 * frac:5.1f}%  t={done:.3f}/{self.total:.3f} s  "
+                         f"elapsed {el:.1f} s  eta {eta:.1f} s")
+        if frac >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def simulate(scenario: Scenario | str, overrides=None, stop_time: float | None = None,
+             progress: bool | None = None) -> np.ndarray:
+    """Run a whole scenario; returns a structured array with 'time' and every output (fmpy-style)."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario, overrides)
+    sim = Simulator(scenario)
+    T = scenario.duration if stop_time is None else stop_time
+    h = scenario.output_interval
+    n = int(math.floor(T / h + 1e-9))
+    rows = np.empty((n + 1, len(OUTPUT_NAMES)))
+    times = h * np.arange(n + 1)
+    rows[0] = sim.output_vector()
+    bar = Progress(T, sys.stderr.isatty() if progress is None else progress)
+    for k in range(1, n + 1):
+        sim.advance_to(times[k])
+        rows[k] = sim.output_vector()
+        bar.update(times[k])
+    dtype = [("time", float)] + [(name, float) for name in OUTPUT_NAMES]
+    result = np.empty(n + 1, dtype=dtype)
+    result["time"] = times
+    for i, name in enumerate(OUTPUT_NAMES):
+        result[name] = rows[:, i]
+    return result

@@ -1,0 +1,248 @@
+"""Ballasted track in a moving window: FE rails on discrete rail seats, sleepers, ballast, subgrade.
+
+Rails (each): Euler–Bernoulli beams for vertical (EI_y) and lateral (EI_z) bending with cubic Hermite
+elements, and Saint-Venant torsion (GK) with linear elements; consistent mass (m, ρI0). Nodes: one at
+every rail seat plus ``elements_per_bay - 1`` between seats (default 2 elements per 0.6 m bay: 0.3 m
+elements). Node DOFs: [w (down), w', v (right), v', φ (about x)].
+
+Rail seat (fastener/pad, Zhai 2009 Table): vertical spring-damper from the rail foot to the sleeper at
+the seat (``z_s + y_seat φ_s``), lateral from the rail foot (``v - d_foot φ``) to the sleeper, and a
+rotational pad stiffness between rail torsion and sleeper roll. Sleepers: rigid, z, y, roll. Ballast:
+one vertical block per rail seat under the sleeper support points (±``support_half_spacing``), shear
+springs to the blocks of the neighbouring sleepers, subgrade springs to ground; lateral ballast
+resistance from sleeper to ground (five-parameter model, Zhai, Wang & Lin, JSV 270 (2004) 673–683).
+
+Moving window ("the vehicle never feels the end of the track"): the model covers the vehicle plus
+``margin`` metres ahead and behind. The DOFs are ordered bay by bay, so when the vehicle has advanced
+one sleeper spacing the state is shifted by one bay block: the rear bay leaves, a bay at rest enters at
+the front. The mesh is periodic, so the shift is exact for the interior; the ends are free rail ends
+``margin`` metres from the outer wheelsets, where the response has decayed (tested).
+
+All matrices are constant; the Newmark effective stiffness is factorised once (banded Cholesky).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.linalg import cho_solve_banded, cholesky_banded
+from scipy.sparse.linalg import splu
+
+from .config import TrackParams
+
+NODE_DOF = 5               # w, w', v, v', phi
+W, WX, V, VX, PHI = range(5)
+
+
+class Track:
+    """Constant M, C, K of the track window and the maps from contact points to rail DOFs."""
+
+    def __init__(self, p: TrackParams, vehicle_span: float):
+        self.p = p
+        a = p.sleeper_spacing
+        self.n_bays = int(math.ceil((vehicle_span + 2 * p.margin) / a)) + 1
+        self.epb = p.elements_per_bay
+        self.h = a / self.epb                               # rail element length
+        self.rail_block = self.epb * NODE_DOF               # DOFs of one rail in one bay
+        self.block = 2 * self.rail_block + 3 + 2            # + sleeper (z, y, roll) + 2 ballast blocks
+        self.n = self.n_bays * self.block
+        self.nodes_per_rail = self.n_bays * self.epb
+        self._assemble()
+
+    # ---- DOF numbering ----------------------------------------------------------------------
+    def node_dof(self, rail: int, node: np.ndarray | int, k: int):
+        """Global index of DOF k of rail node (rail 0 = left, 1 = right; node counted from the rear)."""
+        node = np.asarray(node)
+        bay, local = node // self.epb, node % self.epb
+        return bay * self.block + rail * self.rail_block + local * NODE_DOF + k
+
+    def sleeper_dof(self, bay, k: int):
+        """k: 0 z, 1 y, 2 roll."""
+        return np.asarray(bay) * self.block + 2 * self.rail_block + k
+
+    def ballast_dof(self, bay, rail: int):
+        return np.asarray(bay) * self.block + 2 * self.rail_block + 3 + rail
+
+    # ---- assembly ---------------------------------------------------------------------------
+    def _assemble(self):
+        p, h = self.p, self.h
+        rows, cols, kv, cv, mv = [], [], [], [], []
+
+        def add(dofs, Ke=None, Ce=None, Me=None):
+            dofs = np.asarray(dofs)
+            r, c = np.meshgrid(dofs, dofs, indexing="ij")
+            rows.append(r.ravel())
+            cols.append(c.ravel())
+            z = np.zeros(r.size)
+            kv.append(z if Ke is None else np.asarray(Ke).ravel())
+            cv.append(z if Ce is None else np.asarray(Ce).ravel())
+            mv.append(z if Me is None else np.asarray(Me).ravel())
+
+        def spring(dofs, coeffs, k, c):
+            g = np.asarray(coeffs, float)
+            G = np.outer(g, g)
+            add(dofs, k * G, c * G)
+
+        kb = np.array([[12, 6 * h, -12, 6 * h], [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+                       [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h * h, -6 * h, 4 * h * h]]) / h ** 3
+        mb = np.array([[156, 22 * h, 54, -13 * h], [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+                       [54, 13 * h, 156, -22 * h], [-13 * h, -3 * h * h, -22 * h, 4 * h * h]]) * h / 420
+        kt = np.array([[1, -1], [-1, 1]]) / h
+        mt = np.array([[2, 1], [1, 2]]) * h / 6
+        rho_I0 = p.rail_density * p.I_torsion
+        for rail in (0, 1):
+            for node in range(self.nodes_per_rail - 1):
+                n1, n2 = node, node + 1
+                dv = [self.node_dof(rail, n1, W), self.node_dof(rail, n1, WX),
+                      self.node_dof(rail, n2, W), self.node_dof(rail, n2, WX)]
+                add(dv, p.E * p.I_vertical * kb, None, p.rail_mass * mb)
+                dl = [self.node_dof(rail, n1, V), self.node_dof(rail, n1, VX),
+                      self.node_dof(rail, n2, V), self.node_dof(rail, n2, VX)]
+                add(dl, p.E * p.I_lateral * kb, None, p.rail_mass * mb)
+                dt = [self.node_dof(rail, n1, PHI), self.node_dof(rail, n2, PHI)]
+                add(dt, p.GK * kt, None, rho_I0 * mt)
+        b_r, b_b, d_f = p.rail_half_spacing, p.ballast_support_half_spacing, p.foot_depth
+        for bay in range(self.n_bays):
+            zs, ys, rs = (int(self.sleeper_dof(bay, k)) for k in range(3))
+            add([zs, ys, rs], None, None, np.diag([p.sleeper_mass, p.sleeper_mass, p.sleeper_Ixx]))
+            for rail, side in ((0, -1.0), (1, 1.0)):
+                node = bay * self.epb
+                w, v, phi = (int(self.node_dof(rail, node, k)) for k in (W, V, PHI))
+                spring([w, zs, rs], [1, -1, -side * b_r], p.pad_kz, p.pad_cz)        # rail seat vertical
+                spring([v, phi, ys], [1, -d_f, -1], p.pad_ky, p.pad_cy)              # rail seat lateral
+                spring([phi, rs], [1, -1], p.pad_k_roll, p.pad_c_roll)               # rail seat roll
+                zb = int(self.ballast_dof(bay, rail))
+                add([zb], None, None, [[p.ballast_mass]])
+                spring([zs, rs, zb], [1, side * b_b, -1], p.ballast_kz, p.ballast_cz)  # sleeper–ballast
+                spring([zb], [1], p.subgrade_kz, p.subgrade_cz)                      # ballast–subgrade
+                if bay + 1 < self.n_bays:
+                    spring([zb, int(self.ballast_dof(bay + 1, rail))], [1, -1], p.ballast_k_shear,
+                           p.ballast_c_shear)                                        # ballast shear
+            spring([ys], [1], p.ballast_ky, p.ballast_cy)                            # lateral resistance
+        r, c = np.concatenate(rows), np.concatenate(cols)
+        shape = (self.n, self.n)
+        self.K = sp.csr_matrix((np.concatenate(kv), (r, c)), shape=shape)
+        self.C = sp.csr_matrix((np.concatenate(cv), (r, c)), shape=shape)
+        self.M = sp.csr_matrix((np.concatenate(mv), (r, c)), shape=shape)
+        for A in (self.K, self.C, self.M):
+            A.sum_duplicates()
+            A.eliminate_zeros()
+
+    # ---- contact point interpolation ---------------------------------------------------------
+    def rail_interpolation(self, x_local: np.ndarray, rail: np.ndarray):
+        """Rail DOF indices (n, 10) and shape-function rows for w, v (Hermite) and φ (linear).
+
+        x_local: contact positions measured from the rear end of the window [m]; rail: 0 left, 1 right.
+        Returns idx, Nw, Nv, Nphi with e.g. w(x) = (Nw * u[idx]).sum(1).
+        """
+        h = self.h
+        node = np.clip((x_local / h).astype(int), 0, self.nodes_per_rail - 2)
+        xi = x_local / h - node
+        H = np.stack([1 - 3 * xi ** 2 + 2 * xi ** 3, h * (xi - 2 * xi ** 2 + xi ** 3),
+                      3 * xi ** 2 - 2 * xi ** 3, h * (-xi ** 2 + xi ** 3)], axis=1)
+        L = np.stack([1 - xi, xi], axis=1)
+        n1 = self.node_dof(rail, node, 0)
+        n2 = self.node_dof(rail, node + 1, 0)
+        idx = np.concatenate([n1[:, None] + np.arange(5), n2[:, None] + np.arange(5)], axis=1)
+        z = np.zeros_like(xi)
+        Nw = np.stack([H[:, 0], H[:, 1], z, z, z, H[:, 2], H[:, 3], z, z, z], axis=1)
+        Nv = np.stack([z, z, H[:, 0], H[:, 1], z, z, z, H[:, 2], H[:, 3], z], axis=1)
+        Nphi = np.stack([z, z, z, z, L[:, 0], z, z, z, z, L[:, 1]], axis=1)
+        return idx, Nw, Nv, Nphi
+
+    def static_solver(self):
+        return splu(self.K.tocsc())
+
+    def frequency_content(self) -> dict:
+        """Element length, pinned–pinned frequency and the highest frequency a 4-element wavelength holds."""
+        p = self.p
+        c_b = math.sqrt(p.E * p.I_vertical / p.rail_mass)
+        f_pp = (math.pi / p.sleeper_spacing) ** 2 * c_b / (2 * math.pi)
+        lam_min = 4 * self.h                                 # ≥ 4 cubic elements per wavelength
+        return {"element_length_m": self.h, "dofs": self.n, "bays": self.n_bays,
+                "window_length_m": self.n_bays * p.sleeper_spacing,
+                "pinned_pinned_Hz": f_pp,
+                "vertical_bending_resolved_to_Hz": (2 * math.pi / lam_min) ** 2 * c_b / (2 * math.pi),
+                "lateral_bending_resolved_to_Hz":
+                    (2 * math.pi / lam_min) ** 2 * math.sqrt(p.E * p.I_lateral / p.rail_mass) / (2 * math.pi)}
+
+
+class GeneralizedAlphaTrack:
+    """Generalized-α stepping of the linear track (Chung & Hulbert, J. Appl. Mech. 60 (1993) 371–375).
+
+    M a_{n+1-αm} + C v_{n+1-αf} + K u_{n+1-αf} = f_{n+1-αf}, x_{n+1-α} = (1-α) x_{n+1} + α x_n, with
+    Newmark's relations; αm = (2ρ∞-1)/(ρ∞+1), αf = ρ∞/(ρ∞+1), γ = 1/2 - αm + αf, β = (1 - αm + αf)²/4.
+    Unconditionally stable, second-order accurate; the spectral radius at ωΔt → ∞ is ρ∞, which damps the
+    rail elements' own modes (ωΔt ≫ 1 at Δt = 1e-4 s) that plain Newmark leaves ringing in the
+    accelerations. ρ∞ = 1 is the trapezoidal rule. The effective matrix is constant: one banded Cholesky.
+    """
+
+    def __init__(self, track: Track, dt: float, rho_inf: float = 0.8):
+        self.track, self.dt = track, dt
+        am = (2 * rho_inf - 1) / (rho_inf + 1)
+        af = rho_inf / (rho_inf + 1)
+        self.am, self.af = am, af
+        self.gamma = 0.5 - am + af
+        self.beta = 0.25 * (1 - am + af) ** 2
+        self.c0 = 1.0 / (self.beta * dt * dt)
+        M, C, K = track.M, track.C, track.K
+        Keff = ((1 - am) * self.c0 * M + (1 - af) * self.gamma * dt * self.c0 * C + (1 - af) * K).tocsr()
+        # how an implicit damper c on a DOF combination enters K_eff: (1-αf) γ Δt c0 · c
+        self.damper_factor = (1 - af) * self.gamma * dt * self.c0
+        self.kd = int(np.max(np.abs(np.diff(np.array(Keff.nonzero()), axis=0))))
+        n = track.n
+        ab = np.zeros((self.kd + 1, n))
+        coo = sp.triu(Keff).tocoo()
+        ab[self.kd + coo.row - coo.col, coo.col] = coo.data
+        self.chol = cholesky_banded(ab, lower=False, check_finite=False)
+        self.M, self.C, self.K = M, C, K
+        self.f_prev = np.zeros(n)
+
+    def predictors(self, u, v, a):
+        """û = u + Δt v + Δt²(1/2 - β) a and ṽ = v + Δt (1 - γ) a (Newmark's known parts)."""
+        dt = self.dt
+        return u + dt * v + dt * dt * (0.5 - self.beta) * a, v + dt * (1 - self.gamma) * a
+
+    def rhs(self, u, v, a, f_next, u_hat=None, v_tilde=None):
+        if u_hat is None:
+            u_hat, v_tilde = self.predictors(u, v, a)
+        am, af, dt = self.am, self.af, self.dt
+        return ((1 - af) * f_next + af * self.f_prev
+                + self.M @ ((1 - am) * self.c0 * u_hat - am * a)
+                + self.C @ ((1 - af) * (self.gamma * dt * self.c0 * u_hat - v_tilde) - af * v)
+                - af * (self.K @ u))
+
+    def solve(self, rhs):
+        return cho_solve_banded((self.chol, False), rhs, check_finite=False)
+
+    def finish(self, u_hat, v_tilde, u1, f_next):
+        """Acceleration and velocity at t_{n+1}; remembers f_{n+1} for the next step."""
+        a1 = self.c0 * (u1 - u_hat)
+        v1 = v_tilde + self.gamma * self.dt * a1
+        self.f_prev = f_next
+        return v1, a1
+
+    def step(self, u, v, a, f):
+        u_hat, v_tilde = self.predictors(u, v, a)
+        u1 = self.solve(self.rhs(u, v, a, f, u_hat, v_tilde))
+        v1, a1 = self.finish(u_hat, v_tilde, u1, f)
+        return u1, v1, a1
+
+    def local_compliance(self, first_dofs: np.ndarray, reach_bays: int):
+        """Columns of K_eff⁻¹ for the 10 DOFs of one rail element, on the bay blocks within reach.
+
+        K_eff⁻¹ decays within a few bays at small Δt (mass-dominated), so these local columns let a
+        rank-k change at a contact be solved without refactorising (Woodbury). Returns
+        (row_start, G (rows × 10)) with rows = the contiguous DOF range from row_start.
+        """
+        tr = self.track
+        bay = int(first_dofs[0]) // tr.block
+        start = (bay - reach_bays) * tr.block
+        stop = (bay + reach_bays + 1) * tr.block
+        G = np.empty((stop - start, first_dofs.size))
+        for j, d in enumerate(first_dofs):
+            e = np.zeros(tr.n)
+            e[d] = 1.0
+            G[:, j] = self.solve(e)[start:stop]
+        return start - bay * tr.block, G

@@ -1,0 +1,161 @@
+"""Wheel–rail interface shared by both coupling strategies: kinematics, creepages, force resolution.
+
+The eight wheels are ordered ws1.L, ws1.R, ws2.L, … ws4.R. Each wheel has up to two contact zones
+(tread, flange) from :mod:`contact_geometry`; arrays below are (8, 2).
+
+Contact frame per zone (right-handed): x forward; t the tangent of the rail profile pointing towards
+the track centre and down the slope, ``t = (0, σ cos δ, sin δ)``; ``n_K = x × t``; the outward normal
+of the rail towards the wheel is ``n = (0, σ sin δ, -cos δ)`` (σ = +1 left, -1 right, so that
+``e = σ y`` points to the track centre). Creepages (Kalker): relative velocity of the wheel's contact
+point over the rail's, including rail vibration and irregularity rates, divided by V:
+``ξ = v_rel·x / V``, ``η = v_rel·t / V``, spin ``φ = ω_rel·n_K / V``.
+Forces on the wheel: ``N n + F_ξ x + F_η t``, moment ``M_s n_K``; the rail receives the opposite.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .creep import KalkerCoefficients, fastsim, kalker_linear, shen_hedrick_elkins
+from .normal_contact import hertz_ellipse, relative_curvatures
+
+N_WHEELS = 8
+WHEELSET_OF_WHEEL = np.repeat(np.arange(4), 2)
+Y_SIDE = np.tile([-1.0, 1.0], 4)           # track-frame side of each wheel (left = -y)
+SIGMA = -Y_SIDE                             # e = σ y points to the track centre
+IS_LEFT = Y_SIDE < 0
+WHEEL_NAMES = [f"ws{j}.{s}" for j in range(1, 5) for s in ("L", "R")]
+V_MIN = 1.0   # m/s, creepage reference speed floor: creepages are undefined at standstill, and a
+#                floor keeps the creep "damping" f22/V explicit-stable for Δt = 1e-4 s
+
+
+@dataclass
+class CreepModel:
+    law: str
+    friction: float
+    shear_modulus: float
+    youngs_modulus: float
+    poisson: float
+
+    def __post_init__(self):
+        self.coeffs = KalkerCoefficients(self.poisson)
+
+    def ellipse(self, N, radius, delta, kappa_w, kappa_r):
+        A, B = relative_curvatures(radius, delta, kappa_w, kappa_r)
+        a, b, _, _ = hertz_ellipse(np.maximum(N, 1.0), A, B, self.youngs_modulus, self.poisson)
+        return a, b
+
+    def forces(self, xi, eta, spin, N, a, b):
+        """(Fξ, Fη, Ms) on the wheel for every contact; zero where N = 0."""
+        G, mu = self.shear_modulus, self.friction
+        if self.law.startswith("fastsim"):
+            shape = N.shape
+            Fx, Fy, Mz = fastsim(xi.ravel(), eta.ravel(), spin.ravel(), a.ravel(), b.ravel(), N.ravel(),
+                                 G, mu, self.coeffs, n_x=16, n_y=16, bound=self.law.split("-")[1])
+            Fx, Fy, Mz = Fx.reshape(shape), Fy.reshape(shape), Mz.reshape(shape)
+        else:
+            Fx, Fy, Mz = kalker_linear(xi, eta, spin, a, b, G, self.coeffs)
+            if self.law == "kalker-she":
+                Fx, Fy, Mz = shen_hedrick_elkins(Fx, Fy, Mz, N, mu)
+        on = N > 0
+        return np.where(on, Fx, 0.0), np.where(on, Fy, 0.0), np.where(on, Mz, 0.0)
+
+    def lateral_damping(self, xi, eta, spin, a, b, Feta, Fxi, V: float):
+        """∂F_η/∂v_t [N s/m]: how the lateral creep force responds to a tangential rail velocity.
+
+        Secant of the creep law: Kalker's f22 / V scaled by |F| / |F_linear| (the saturation).
+        """
+        Fx_l, Fy_l, _ = kalker_linear(xi, eta, spin, a, b, self.shear_modulus, self.coeffs)
+        lin = np.hypot(Fx_l, Fy_l)
+        eps = np.where(lin > 0, np.hypot(Fxi, Feta) / np.where(lin > 0, lin, 1.0), 1.0)
+        _, C22, _, _ = self.coeffs(a, b)
+        return np.minimum(eps, 1.0) * self.shear_modulus * a * b * C22 / max(V, V_MIN)
+
+
+@dataclass
+class WheelKinematics:
+    """Per wheel (8,): wheelset motion mapped to each wheel, rail motion under it, speed."""
+    y: np.ndarray; yd: np.ndarray        # wheelset lateral, m, m/s
+    z: np.ndarray; zd: np.ndarray        # wheelset vertical centre (down +, absolute from rail contact ref)
+    roll: np.ndarray; rolld: np.ndarray
+    spind: np.ndarray                    # spin perturbation rate, rad/s
+    yaw: np.ndarray; yawd: np.ndarray
+    rail_w: np.ndarray; rail_wd: np.ndarray    # rail centre-line vertical, m (down +)
+    rail_v: np.ndarray; rail_vd: np.ndarray    # rail lateral, m
+    rail_phi: np.ndarray; rail_phid: np.ndarray
+    speed: float
+
+
+@dataclass
+class ContactForces:
+    """Per wheel and zone (8, 2) unless noted; forces on the wheel in track axes, N."""
+    N: np.ndarray; Fxi: np.ndarray; Feta: np.ndarray; Ms: np.ndarray
+    fx: np.ndarray; fy: np.ndarray; fz: np.ndarray
+    xi: np.ndarray; eta: np.ndarray; spin: np.ndarray
+    a: np.ndarray; b: np.ndarray
+    penetration: np.ndarray
+
+
+def creepages(kin: WheelKinematics, radius, delta, R0: float, arm_signed, irr_rate_y, irr_rate_z,
+              rail_head_vd, rail_contact_wd):
+    """Kalker creepages (ξ, η, spin) per wheel and zone (geometry arrays (8, 2)).
+
+    ``arm_signed``: track-frame y of the contact relative to the wheelset centre [m]; irregularity rates
+    are V ∂y_irr/∂x and V ∂r/∂x at the contact [m/s]; rail velocities of the contact point on the
+    head, lateral (8,) and vertical (8, 2), include the rail's torsion. Ω = -V/R0 + β̇ about the axle.
+    """
+    V = max(kin.speed, V_MIN)
+    sig = SIGMA[:, None]
+    Omega = -kin.speed / R0 + kin.spind[:, None]
+    v_x = kin.speed + Omega * radius - kin.yawd[:, None] * arm_signed
+    v_y = (kin.yd[:, None] - kin.rolld[:, None] * radius + Omega * radius * kin.yaw[:, None]
+           - (rail_head_vd[:, None] + irr_rate_y[:, None]))
+    v_z = kin.zd[:, None] + kin.rolld[:, None] * arm_signed - (rail_contact_wd - irr_rate_z[:, None])
+    xi = v_x / V
+    eta = (v_y * sig * np.cos(delta) + v_z * np.sin(delta)) / V
+    # n_K = x × t = (0, -sin δ, σ cos δ); ω_wheel = (roll rate, Ω, yaw rate); rail rotation neglected
+    spin = (-Omega * np.sin(delta) + kin.yawd[:, None] * sig * np.cos(delta)) / V
+    return xi, eta, spin
+
+
+def resolve_forces(N, Fxi, Feta, Ms, delta):
+    """Track-frame forces on the wheel from normal force and creep forces (arrays (8, 2))."""
+    sig = SIGMA[:, None]
+    s, c = np.sin(delta), np.cos(delta)
+    fx = Fxi
+    fy = sig * (N * s + Feta * c)
+    fz = -N * c + Feta * s
+    return fx, fy, fz
+
+
+def wheelset_generalised_forces(f: ContactForces, radius, x_lead, arm_signed, delta):
+    """Generalised forces on each wheelset [y, z, roll, spin, yaw], shape (4, 5).
+
+    Moments of the contact forces about the wheelset centre, with the contact at
+    r_c = (x_lead, arm, radius) (z down): M = r_c × f, plus the spin moment M_s n_K.
+    """
+    r = radius
+    sig = SIGMA[:, None]
+    Fy, Fz = f.fy, f.fz
+    roll = arm_signed * Fz - r * Fy
+    spin = r * f.fx - x_lead * Fz - f.Ms * np.sin(delta)
+    yaw = x_lead * Fy - arm_signed * f.fx + f.Ms * sig * np.cos(delta)
+    per_wheel = np.stack([Fy.sum(1), Fz.sum(1), roll.sum(1), spin.sum(1), yaw.sum(1)], axis=1)  # (8, 5)
+    return per_wheel.reshape(4, 2, 5).sum(1)
+
+
+def wheel_outputs(f: ContactForces, geo, static_load: float):
+    """Q, Y, Y/Q, ΔQ/Q, s_rail, δ, jump per wheel (8,), and H per wheelset (4,)."""
+    Q = -f.fz.sum(1)
+    Y = (SIGMA[:, None] * f.fy).sum(1)
+    main = np.argmax(f.N, axis=1)
+    rows = np.arange(N_WHEELS)
+    jump = (f.N.sum(1) <= 0).astype(float)
+    YQ = np.where(Q > 1.0, Y / np.where(Q > 1.0, Q, 1.0), 0.0)
+    H = (-f.fy.sum(1)).reshape(4, 2).sum(1)
+    return {"Q": Q, "Y": Y, "YQ": YQ, "dQQ": (static_load - Q) / static_load,
+            "s_rail": geo.s_rail[rows, main], "delta": geo.delta[rows, main], "jump": jump,
+            "e_wheel": geo.e_wheel[rows, main], "N": f.N.sum(1), "radius": geo.radius[rows, main],
+            "xi": f.xi[rows, main], "eta": f.eta[rows, main], "spin": f.spin[rows, main],
+            "Fx": f.Fxi.sum(1), "Fy": f.Feta.sum(1), "two_point": (f.N > 0).all(1).astype(float)}, H
