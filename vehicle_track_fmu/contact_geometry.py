@@ -45,6 +45,18 @@ class ContactPoints:
     arm: np.ndarray          # lateral distance of the contact from the wheelset centre, m
 
 
+@dataclass
+class ContactConstants:
+    """Load-independent Hertz/Kalker data of a contact (arrays like ContactPoints')."""
+    a_unit: np.ndarray       # semi-axis in rolling direction at N = 1 N (a = a_unit N^(1/3)), m
+    b_unit: np.ndarray       # lateral semi-axis at N = 1 N, m
+    G_exact: np.ndarray      # exact Hertz coefficient, approach = G N^(2/3), m/N^(2/3)
+    C11: np.ndarray
+    C22: np.ndarray
+    C23: np.ndarray
+    C33: np.ndarray
+
+
 def _resample(p: Profile, step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     e = np.arange(p.e[0], p.e[-1], step)
     z = np.interp(e, p.e, p.z)
@@ -167,25 +179,35 @@ class ContactTable:
 
     The accelerator for 2-D irregularities (PHYSICS.md §3). Roll enters afterwards through the gap as a
     rigid rotation about the wheelset centre (``gap += arm * phi``); the lateral shift from roll
-    (``R0 phi``, < 1 mm) is added to ``de`` by the caller.
+    (``R0 phi``, < 1 mm) is added to ``de`` by the caller. Optionally the load-independent Hertz and
+    Kalker constants of every entry are tabulated too (``constants``), so a time step needs one lookup.
     """
 
-    def __init__(self, geometry: ContactGeometry, de_max: float = 0.025, step: float = 5e-5):
+    def __init__(self, geometry: ContactGeometry, de_max: float = 0.025, step: float = 5e-5, constants=None):
         self.geometry = geometry
         self.de0, self.step = -de_max, step
         self.de = np.arange(-de_max, de_max + step / 2, step)
         pts = geometry.search(self.de)
         self.names = tuple(ContactPoints.__dataclass_fields__)
         self.fields = {k: getattr(pts, k) for k in self.names}
-        self.stack = np.stack([self.fields[k] for k in self.names], axis=1)   # (n_de, field, zone)
+        self.n_geo = len(self.names)
+        arrays = [self.fields[k] for k in self.names]
+        if constants is not None:
+            cc = constants(pts)
+            arrays += [getattr(cc, k) for k in ContactConstants.__dataclass_fields__]
+        self.has_constants = constants is not None
+        self.stack = np.stack(arrays, axis=1)                # (n_de, field, zone)
         self.n = self.de.size
 
-    def lookup(self, de: np.ndarray) -> ContactPoints:
+    def lookup(self, de: np.ndarray):
+        """ContactPoints (and ContactConstants, or None) at the displacements de (n,)."""
         u = (np.asarray(de, float) - self.de0) / self.step
         i = np.clip(u.astype(int), 0, self.n - 2)
         w = np.clip(u - i, 0.0, 1.0)[:, None, None]
         v = self.stack[i] * (1 - w) + self.stack[i + 1] * w
-        return ContactPoints(*(v[:, j] for j in range(len(self.names))))
+        pts = ContactPoints(*(v[:, j] for j in range(self.n_geo)))
+        cc = ContactConstants(*(v[:, j] for j in range(self.n_geo, v.shape[1]))) if self.has_constants else None
+        return pts, cc
 
     def flange_contact_shift(self) -> float:
         """Smallest outward shift |de| [m] at which the flange zone becomes the closest contact."""

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .config import G_ACC, Scenario
-from .contact_geometry import ContactGeometry, ContactTable
+from .contact_geometry import ContactConstants, ContactGeometry, ContactTable
 from .irregularity import RailIrregularity
 from .normal_contact import hertz_ellipse, hertz_force, relative_curvatures, zhai_coefficient
 from .profiles import load_wheel_profile, read_profile
@@ -58,10 +58,10 @@ class VehicleTrackSystem:
         b0 = FLANGE_BACK_SPACING / 2 + TAPE_TO_BACK
         self.b0 = b0
         self.geometry = ContactGeometry(wheel, rail, self.R0, b0, tp.gauge)
-        self.table = ContactTable(self.geometry)
         self.creep = CreepModel(scenario.creep_law, scenario.friction,
                                 scenario.youngs_modulus / (2 * (1 + scenario.poisson)),
-                                scenario.youngs_modulus, scenario.poisson)
+                                scenario.youngs_modulus, scenario.poisson, scenario.speed)
+        self.table = ContactTable(self.geometry, constants=self.contact_constants)
         self.V = scenario.speed
         self.dt = scenario.dt
         self.static_load = vp.static_wheel_load
@@ -83,11 +83,15 @@ class VehicleTrackSystem:
         self.x_w0 = math.floor((self.x_c - self.L_window / 2) / self.a) * self.a
         x_lo = self.x_c0 - self.half_span - 5.0
         x_hi = self.x_c0 + self.half_span + max(scenario.distance_m, 1.0) + 5.0
-        self.irregularity = RailIrregularity(scenario.irregularity, x_lo, x_hi)
+        self.irregularity = RailIrregularity(scenario.irregularity, x_lo, x_hi, fade_start=scenario.start_x)
         self.cross_w_grid = self.irregularity.cross_weight(self.geometry.rail_grid())
         self.is_3d = self.irregularity.is_3d
         self.rail_index = np.where(IS_LEFT, 0, 1)
         self.inputs = ExternalInputs()
+        self._zeros8 = np.zeros(N_WHEELS)
+        self.perfect_track = False   # True while the static equilibrium is computed
+        self._irr_cache, self._irr_start = None, 0
+        self._last, self._raw = {}, None
         self.t = 0.0
         self.n_steps = 0
         self.profile = profile
@@ -111,11 +115,14 @@ class VehicleTrackSystem:
         return self.x_c + self.x_wheel_rel
 
     # ---- contact evaluation -------------------------------------------------------------------
-    def rail_at_wheels(self, u, v):
-        """Rail displacements and velocities at the eight contact sections; also the interpolation."""
-        interp = self.track.rail_interpolation(self.wheel_x() - self.x_w0, self.rail_index)
-        idx, Nw, Nv, Nphi = interp
-        ui, vi = u[idx], v[idx]
+    def rail_interpolation(self):
+        """Interpolation (idx, Nw, Nv, Nphi) of the rail element under each of the eight wheels."""
+        return self.track.rail_interpolation(self.wheel_x() - self.x_w0, self.rail_index)
+
+    @staticmethod
+    def rail_at_wheels(ui, vi, interp):
+        """Rail centre-line w, ẇ, v, v̇, φ, φ̇ at the contact sections from gathered DOFs u[idx], v[idx]."""
+        _, Nw, Nv, Nphi = interp
         return ((Nw * ui).sum(1), (Nw * vi).sum(1), (Nv * ui).sum(1), (Nv * vi).sum(1),
                 (Nphi * ui).sum(1), (Nphi * vi).sum(1), interp)
 
@@ -128,6 +135,13 @@ class VehicleTrackSystem:
             yaw=q[self.i_yaw][ws], yawd=qd[self.i_yaw][ws], rail_w=w, rail_wd=wd, rail_v=vv, rail_vd=vd,
             rail_phi=ph, rail_phid=phd, speed=self.V)
 
+    def contact_constants(self, geo) -> ContactConstants:
+        """Load-independent Hertz ellipse, exact Hertz coefficient and Kalker coefficients of contacts."""
+        A, B = relative_curvatures(geo.radius, geo.delta, geo.kappa_wheel, geo.kappa_rail)
+        a1, b1, d1, _ = hertz_ellipse(np.ones_like(A), A, B, self.sc.youngs_modulus, self.sc.poisson)
+        C11, C22, C23, C33 = self.creep.coeffs(a1, b1)       # a/b, hence C_ij, do not depend on N
+        return ContactConstants(a_unit=a1, b_unit=b1, G_exact=d1, C11=C11, C22=C22, C23=C23, C33=C33)
+
     def contact_geometry(self, kin: WheelKinematics, irr):
         """Contact points per wheel and zone, and the vertical gap including all motions [m]."""
         h_head = self.sc.track.head_height
@@ -135,44 +149,62 @@ class VehicleTrackSystem:
         phi_loc = SIGMA * kin.roll
         de = SIGMA * (kin.y - y_rail_head)
         if self.is_3d:
-            r0 = irr["r"]
-            pert = r0[:, None] * self.cross_w_grid[None, :]
+            pert = irr["r"][:, None] * self.cross_w_grid[None, :]
             geo = self.geometry.search(de, phi_loc, SIGMA * kin.yaw, pert)
+            const = self.contact_constants(geo)
             gap = geo.gap
         else:
-            geo = self.table.lookup(de - self.R0 * phi_loc)
+            geo, const = self.table.lookup(de - self.R0 * phi_loc)
             gap = geo.gap + geo.arm * phi_loc[:, None] - irr["r"][:, None]
         # rail surface under the contact moves with the rail centre line and its roll
         dy = Y_SIDE[:, None] * (self.b0 - geo.e_wheel - self.sc.track.rail_half_spacing)
         gap = gap - kin.z[:, None] + kin.rail_w[:, None] + dy * kin.rail_phi[:, None]
         arm_signed = Y_SIDE[:, None] * geo.arm
+        geo.const = const
         return geo, gap, arm_signed, dy
 
     def hertz_coefficient(self, geo):
+        """G [m/N^(2/3)] of each contact: Zhai's empirical law or exact Hertz from the curvatures."""
         if self.sc.normal_contact == "hertz-zhai":
             return zhai_coefficient(geo.radius, self.conical)
-        A, B = relative_curvatures(geo.radius, geo.delta, geo.kappa_wheel, geo.kappa_rail)
-        # exact Hertz: approach δ = G N^(2/3) with G independent of N
-        _, _, delta_ref, _ = hertz_ellipse(np.full(A.shape, 1.0e5), A, B, self.sc.youngs_modulus,
-                                           self.sc.poisson)
-        return delta_ref / (1.0e5 ** (2 / 3))
+        return geo.const.G_exact
 
     def tangential(self, kin, geo, N, arm_signed, irr, dy):
-        a, b = self.creep.ellipse(N, geo.radius, geo.delta, geo.kappa_wheel, geo.kappa_rail)
+        c = geo.const
+        scale = np.cbrt(np.maximum(N, 1.0))
+        a, b = c.a_unit * scale, c.b_unit * scale
         head_vd = kin.rail_vd + self.sc.track.head_height * kin.rail_phid
         contact_wd = kin.rail_wd[:, None] + dy * kin.rail_phid[:, None]
         xi, eta, spin = creepages(kin, geo.radius, geo.delta, self.R0, arm_signed,
                                   self.V * irr["y_x"] + irr["y_rate_in"], self.V * irr["r_x"] + irr["r_rate_in"],
                                   head_vd, contact_wd)
-        Fxi, Feta, Ms = self.creep.forces(xi, eta, spin, N, a, b)
+        Fxi, Feta, Ms, c_t = self.creep.forces(xi, eta, spin, N, a, b, (c.C11, c.C22, c.C23, c.C33))
         fx, fy, fz = resolve_forces(N, Fxi, Feta, Ms, geo.delta)
         return ContactForces(N=N, Fxi=Fxi, Feta=Feta, Ms=Ms, fx=fx, fy=fy, fz=fz, xi=xi, eta=eta, spin=spin,
-                             a=a, b=b, penetration=np.zeros_like(N))
+                             a=a, b=b, penetration=np.zeros_like(N), c_t=c_t)
+
+    IRR_CHUNK = 2000     # internal steps of irregularity evaluated at once (wheel paths are known)
 
     def irregularity_at_wheels(self):
-        s = self.irregularity.sample(self.wheel_x(), IS_LEFT)
         inp = self.inputs
-        return {"r": s.r + inp.irr_z, "r_x": s.r_x, "r_xx": s.r_xx, "y": s.y + inp.irr_y, "y_x": s.y_x,
+        if self.irregularity.is_zero or self.perfect_track:
+            z = self._zeros8
+            s_r = s_rx = s_rxx = s_y = s_yx = z
+        else:
+            k = self.n_steps - self._irr_start
+            if self._irr_cache is None or not 0 <= k < self.IRR_CHUNK:
+                self._irr_start = self.n_steps
+                steps = self.n_steps + np.arange(self.IRR_CHUNK)
+                x_c = self.x_c0 + self.V * (steps * self.dt)
+                x = (x_c[:, None] + self.x_wheel_rel[None, :]).ravel()
+                x = np.minimum(x, self.irregularity.spline.x_max) if self.V > 0 else x
+                smp = self.irregularity.sample(x, np.tile(IS_LEFT, self.IRR_CHUNK))
+                self._irr_cache = [a.reshape(self.IRR_CHUNK, N_WHEELS) for a in
+                                   (smp.r, smp.r_x, smp.r_xx, smp.y, smp.y_x)]
+                k = 0
+            self.irregularity.check_range(self.wheel_x())
+            s_r, s_rx, s_rxx, s_y, s_yx = (a[k] for a in self._irr_cache)
+        return {"r": s_r + inp.irr_z, "r_x": s_rx, "r_xx": s_rxx, "y": s_y + inp.irr_y, "y_x": s_yx,
                 "r_rate_in": inp.irr_z_rate, "y_rate_in": inp.irr_y_rate}
 
     def rail_forces(self, f: ContactForces, interp, dy) -> np.ndarray:
@@ -193,7 +225,20 @@ class VehicleTrackSystem:
 
     # ---- outputs ---------------------------------------------------------------------------
     def record(self, f, geo, irr, extra):
-        per_wheel, H = wheel_outputs(f, geo, self.static_load)
-        per_wheel["a_irr"] = self.V ** 2 * irr["r_xx"]
-        per_wheel["penetration"] = f.penetration.max(1)
-        self.last = {"wheel": per_wheel, "H": H, **extra}
+        """Keep what the outputs need; they are computed only when read (see ``last``)."""
+        self._raw = (f, geo, irr["r_xx"], extra)
+        self._last = None
+
+    @property
+    def last(self) -> dict:
+        if self._last is None:
+            f, geo, r_xx, extra = self._raw
+            per_wheel, H = wheel_outputs(f, geo, self.static_load)
+            per_wheel["a_irr"] = self.V ** 2 * r_xx
+            per_wheel["penetration"] = f.penetration.max(1)
+            self._last = {"wheel": per_wheel, "H": H, **extra}
+        return self._last
+
+    @last.setter
+    def last(self, value: dict):
+        self._last = value

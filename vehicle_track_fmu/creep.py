@@ -71,9 +71,9 @@ class KalkerCoefficients:
         return c[..., 0], c[..., 1], c[..., 2], c[..., 3]
 
 
-def kalker_linear(xi, eta, spin, a, b, G, coeffs: KalkerCoefficients):
-    """Kalker linear creep forces (Fx, Fy, Mz) [N, N, N m]."""
-    C11, C22, C23, C33 = coeffs(a, b)
+def kalker_linear(xi, eta, spin, a, b, G, coeffs: KalkerCoefficients, values=None):
+    """Kalker linear creep forces (Fx, Fy, Mz) [N, N, N m]; ``values`` = coeffs(a, b) if known."""
+    C11, C22, C23, C33 = coeffs(a, b) if values is None else values
     c2 = a * b
     c = np.sqrt(c2)
     Fx = -G * c2 * C11 * xi

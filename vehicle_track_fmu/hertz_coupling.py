@@ -32,15 +32,17 @@ from .coupled_system import VehicleTrackSystem
 from .normal_contact import hertz_force
 from .track import GeneralizedAlphaTrack
 from .vehicle import N_DOF
-from .wheel_rail import ContactForces
+from .wheel_rail import SIGMA, ContactForces, resolve_forces
 
 
 class HertzCoupledModel(VehicleTrackSystem):
     """Zhai's vehicle–track coupled model, steppable one Δt at a time."""
 
-    def __init__(self, scenario: Scenario, profile: bool = False):
+    REACH_BAYS = 4          # local K_eff⁻¹ columns kept ± this many bays (decay < 1e-5 beyond)
+
+    def __init__(self, scenario: Scenario, profile: bool = False, rho_inf: float = 0.8):
         super().__init__(scenario, profile)
-        self.newmark = GeneralizedAlphaTrack(self.track, self.dt)
+        self.newmark = GeneralizedAlphaTrack(self.track, self.dt, rho_inf)
         self.Minv = 1.0 / self.vehicle.M
         self.K, self.C = self.vehicle.K, self.vehicle.C
         self.q = np.zeros(N_DOF)
@@ -53,11 +55,30 @@ class HertzCoupledModel(VehicleTrackSystem):
         self._prepare_local_compliance()
         self._static_equilibrium()
 
-    # ---------------------------------------------------------------------------------------
-    def _contact(self, q, qd, u, v):
-        """Everything from state to forces; returns forces, geometry and the rail load vector."""
+    # ---- state -----------------------------------------------------------------------------
+    STATE = ("q", "qd", "qdd", "qdd_prev", "u", "v", "acc")
+
+    def get_state(self) -> dict:
+        """A deep copy of everything that evolves (restoring it continues bit-identically)."""
+        st = {k: getattr(self, k).copy() for k in self.STATE}
+        st.update(t=self.t, n_steps=self.n_steps, x_c=self.x_c, x_w0=self.x_w0, first=self.first,
+                  f_prev=self.newmark.f_prev.copy(), last=_copy_last(self.last), inputs=self.inputs)
+        return st
+
+    def set_state(self, st: dict) -> None:
+        for k in self.STATE:
+            setattr(self, k, st[k].copy())
+        self.t, self.n_steps, self.x_c, self.x_w0, self.first = (st["t"], st["n_steps"], st["x_c"],
+                                                                  st["x_w0"], st["first"])
+        self.newmark.f_prev = st["f_prev"].copy()
+        self.last = _copy_last(st["last"])
+        self.inputs = st["inputs"]
+
+    # ---- contact ---------------------------------------------------------------------------
+    def _contact(self, q, qd, ui, vi, interp):
+        """Everything from state to forces, at the gathered rail DOFs ui = u[idx], vi = v[idx]."""
         t0 = time.perf_counter() if self.profile else 0.0
-        rail = self.rail_at_wheels(u, v)
+        rail = self.rail_at_wheels(ui, vi, interp)
         kin = self.wheel_kinematics(q, qd, self.z_static, rail)
         irr = self.irregularity_at_wheels()
         geo, gap, arm_signed, dy = self.contact_geometry(kin, irr)
@@ -67,67 +88,74 @@ class HertzCoupledModel(VehicleTrackSystem):
         N = hertz_force(pen, G)
         f = self.tangential(kin, geo, N, arm_signed, irr, dy)
         f.penetration = pen
-        t2 = time.perf_counter() if self.profile else 0.0
         if self.profile:
+            t2 = time.perf_counter()
             self.timing["contact_geometry"] += t1 - t0
             self.timing["normal_and_creep"] += t2 - t1
         return f, geo, arm_signed, dy, rail, irr
 
     def _static_equilibrium(self):
-        """Track deflection and wheel heights at rest under the static wheel loads (fixed point)."""
+        """Track deflection and wheel heights at rest under the static wheel loads (fixed point).
+
+        Computed on the perfect track, so that F0 (gravity and suspension preload, constant) is exactly
+        symmetric; irregularities fade in from the leading wheelset's start (zero under every wheel at
+        t = 0). External irregularity inputs that are nonzero at t = 0 start with a transient.
+        """
+        self.perfect_track = True
         self.z_static = np.zeros(4)
         solver = self.track.static_solver()
         u = np.zeros(self.track.n)
-        zero = np.zeros(self.track.n)
+        interp = self.rail_interpolation()
+        idx = interp[0]
+        zero = np.zeros(idx.shape)
         for _ in range(4):
-            rail = self.rail_at_wheels(u, zero)
+            rail = self.rail_at_wheels(u[idx], zero, interp)
             kin = self.wheel_kinematics(self.q, self.qd, np.zeros(4), rail)
             irr = self.irregularity_at_wheels()
             geo, gap, arm_signed, dy = self.contact_geometry(kin, irr)
             active = gap <= gap.min(axis=1, keepdims=True) + 1e-12
             cosd = np.cos(geo.delta)
             N = np.where(active, self.static_load / cosd, 0.0)
-            G = self.hertz_coefficient(geo)
-            pen = (N ** (2 / 3)) * G                            # normal approach at the static load
-            # wheel centre height so that the active zone has exactly this approach
-            z_wheel = np.where(active, gap + pen / cosd, np.inf).min(axis=1)      # per wheel
+            pen = (N ** (2 / 3)) * self.hertz_coefficient(geo)   # normal approach at the static load
+            z_wheel = np.where(active, gap + pen / cosd, np.inf).min(axis=1)
             self.z_static = 0.5 * (z_wheel[0::2] + z_wheel[1::2])
-            f = ContactForces(N=N, Fxi=0 * N, Feta=0 * N, Ms=0 * N, fx=0 * N, fy=None, fz=None, xi=0 * N,
-                              eta=0 * N, spin=0 * N, a=0 * N, b=0 * N, penetration=pen)
-            from .wheel_rail import resolve_forces
-            f.fx, f.fy, f.fz = resolve_forces(N, f.Fxi, f.Feta, f.Ms, geo.delta)
-            u = solver.solve(self.rail_forces(f, rail[6], dy))
+            zeros = np.zeros_like(N)
+            fx, fy, fz = resolve_forces(N, zeros, zeros, zeros, geo.delta)
+            f = ContactForces(N=N, Fxi=zeros, Feta=zeros, Ms=zeros, fx=fx, fy=fy, fz=fz, xi=zeros, eta=zeros,
+                              spin=zeros, a=zeros, b=zeros, penetration=pen)
+            load = self.rail_forces(f, interp, dy)
+            u = solver.solve(load)
         self.u = u
-        f, geo, arm_signed, dy, rail, irr = self._contact(self.q, self.qd, self.u, self.v)
+        self.newmark.f_prev = load
+        f, geo, arm_signed, dy, rail, irr = self._contact(self.q, self.qd, u[idx], zero, interp)
         self.F0 = -self.vehicle_load(f, geo, arm_signed)      # gravity + suspension preload
+        self.perfect_track = False
         self.qdd[:] = 0.0
-        self.record(f, geo, irr, self._extra(rail))
+        self.record(f, geo, irr, self._extra(rail, idx))
 
-    def _extra(self, rail):
-        idx, Nw, Nv, _ = rail[6]
+    def _extra(self, rail, idx):
+        _, Nw, Nv, _ = rail[6]
         ai = self.acc[idx[0]]
-        return {"rail_az_ws1_L": float((Nw[0] * ai).sum()), "rail_ay_ws1_L": float((Nv[0] * ai).sum()),
+        return {"rail_az_ws1_L": float(Nw[0] @ ai), "rail_ay_ws1_L": float(Nv[0] @ ai),
                 "rail_w_ws1_L": float(rail[0][0])}
 
     # ---------------------------------------------------------------------------------------
-    REACH_BAYS = 4
-
     def _prepare_local_compliance(self):
         tr = self.track
         bay = tr.n_bays // 2
-        self.G_local, self.G_cc, self.G_row0 = {}, {}, None
+        G_local, G_cc = [], []
         for rail in (0, 1):
             for k in range(tr.epb):
                 node = bay * tr.epb + k
                 first = np.concatenate([tr.node_dof(rail, node, 0) + np.arange(5),
                                         tr.node_dof(rail, node + 1, 0) + np.arange(5)])
                 row0, G = self.newmark.local_compliance(first, self.REACH_BAYS)
-                self.G_local[(rail, k)] = G
-                rel = first - bay * tr.block - row0
-                self.G_cc[(rail, k)] = G[rel]
+                G_local.append(G)
+                G_cc.append(G[first - bay * tr.block - row0])
                 self.G_row0 = row0
-        self.G_local_stack = np.stack([self.G_local[(r, k)] for r in (0, 1) for k in range(tr.epb)])
-        self.G_cc_stack = np.stack([self.G_cc[(r, k)] for r in (0, 1) for k in range(tr.epb)])
+        self.G_local_stack = np.stack(G_local)                # (types, rows, 10)
+        self.G_cc_stack = np.stack(G_cc)                      # (types, 10, 10)
+        self._rows = np.arange(self.G_local_stack.shape[1])
 
     def _interface_vectors(self, geo, dy, interp):
         """B (8, 4, 10): displacement of each zone's rail contact point along its normal n (columns
@@ -136,82 +164,96 @@ class HertzCoupledModel(VehicleTrackSystem):
         h = self.sc.track.head_height
         lat = (Nv + h * Nphi)[:, None, :]                                 # head lateral, right +
         vert = Nw[:, None, :] + dy[:, :, None] * Nphi[:, None, :]         # contact point vertical, down +
-        from .wheel_rail import SIGMA
         s, c = np.sin(geo.delta)[:, :, None], np.cos(geo.delta)[:, :, None]
         sig = SIGMA[:, None, None]
-        b_n = sig * s * lat - c * vert
-        b_t = sig * c * lat + s * vert
-        return np.concatenate([b_n, b_t], axis=1)
+        B = np.empty((8, 4, 10))
+        B[:, :2] = sig * s * lat - c * vert
+        B[:, 2:] = sig * c * lat + s * vert
+        return B
 
     def step(self):
         dt = self.dt
-        t0 = time.perf_counter() if self.profile else 0.0
+        prof = self.profile
+        t0 = time.perf_counter() if prof else 0.0
         c = 0.0 if self.first else 0.5
         self.q = self.q + self.qd * dt + (0.5 + c) * self.qdd * dt ** 2 - c * self.qdd_prev * dt ** 2
         self.qd = self.qd + (1 + c) * self.qdd * dt - c * self.qdd_prev * dt
         self.first = False
-        self.t = (self.n_steps + 1) * dt
         self.n_steps += 1
+        self.t = self.n_steps * dt
         self.x_c = self.x_c0 + self.V * self.t
         self.shift_window_if_needed([self.u, self.v, self.acc, self.newmark.f_prev])
-        # explicit Taylor predictor of the rail at t_{n+1}, used by the wheel–rail forces
-        u_pred = self.u + dt * self.v + 0.5 * dt * dt * self.acc
-        v_pred = self.v + dt * self.acc
-        t1 = time.perf_counter() if self.profile else 0.0
-        f, geo, arm_signed, dy, rail, irr = self._contact(self.q, self.qd, u_pred, v_pred)
-        t2 = time.perf_counter() if self.profile else 0.0
-        # --- track: generalized-α with the explicit wheel–rail load, plus the rail's share of the two
-        # stiff interface terms taken implicitly: the Hertz spring k_n along the normal and the creep
-        # damper c_t along the tangent (rank-one per contact zone, Woodbury with local K_eff⁻¹ columns)
-        interp = rail[6]
+        interp = self.rail_interpolation()
         idx = interp[0]
-        ga = self.newmark
-        B = self._interface_vectors(geo, dy, interp)                     # (8, 4, 10): n0, n1, t0, t1
-        k_n = np.where(f.penetration > 0, 1.5 * f.N / np.where(f.penetration > 0, f.penetration, 1.0), 0.0)
-        c_t = np.where(f.N > 0, self.creep.lateral_damping(f.xi, f.eta, f.spin, f.a, f.b, f.Feta, f.Fxi,
-                                                           self.V), 0.0)
-        u_hat, v_tilde = ga.predictors(self.u, self.v, self.acc)
-        gdc = ga.gamma * dt * ga.c0
-        Bu_pred = np.einsum("wck,wk->wc", B, u_pred[idx])
-        Bv_pred = np.einsum("wck,wk->wc", B, v_pred[idx])
-        # force on the rail along each column = known part κ − D' (Bᵀ u_{n+1})
-        kappa = np.concatenate([k_n * Bu_pred[:, :2],
-                                c_t * (Bv_pred[:, 2:] - np.einsum("wck,wk->wc", B[:, 2:], v_tilde[idx])
-                                       + gdc * np.einsum("wck,wk->wc", B[:, 2:], u_hat[idx]))], axis=1)
-        Dp = np.concatenate([k_n, c_t * gdc], axis=1)                   # D' (8, 4)
-        n = self.track.n
-        load = self.rail_forces(f, interp, dy)
-        load += np.bincount(idx.ravel(), weights=np.einsum("wck,wc->wk", B, kappa).ravel(), minlength=n)
-        u1 = ga.solve(ga.rhs(self.u, self.v, self.acc, load, u_hat, v_tilde))
-        # Woodbury: (K + B D Bᵀ)⁻¹ r = u* − G B (I + D S)⁻¹ D Bᵀ u*, D = (1 − αf) D', S = Bᵀ G B
-        etype = self.rail_index * self.track.epb + ((idx[:, 0] % self.track.block) % self.track.rail_block) // 5
-        S = np.einsum("wck,wkl,wdl->wcd", B, self.G_cc_stack[etype], B)  # (8, 4, 4)
-        D = (1 - ga.af) * Dp
-        y = np.einsum("wck,wk->wc", B, u1[idx])
-        beta = np.linalg.solve(np.eye(4)[None] + D[:, :, None] * S, (D * y)[:, :, None])[:, :, 0]
-        corr = np.einsum("wrk,wck,wc->wr", self.G_local_stack[etype], B, beta)
-        bay_start = (idx[:, 0] // self.track.block) * self.track.block + self.G_row0
-        rows = bay_start[:, None] + np.arange(corr.shape[1])[None, :]
-        ok = (rows >= 0) & (rows < n)
-        u1 -= np.bincount(rows[ok], weights=corr[ok], minlength=n)
-        Bu1 = np.einsum("wck,wk->wc", B, u1[idx])
-        load -= np.bincount(idx.ravel(), weights=np.einsum("wck,wc->wk", B, Dp * Bu1).ravel(), minlength=n)
-        v1, a1 = ga.finish(u_hat, v_tilde, u1, load)
-        Bv1 = np.einsum("wck,wk->wc", B[:, 2:], v1[idx])
-        # the wheels receive the same corrected forces (Newton's third law holds exactly)
-        f.N = f.N + k_n * (Bu1[:, :2] - Bu_pred[:, :2])
-        f.penetration = np.where(k_n > 0, f.penetration + (Bu1[:, :2] - Bu_pred[:, :2]), f.penetration)
-        f.Feta = f.Feta + c_t * (Bv1 - Bv_pred[:, 2:])
-        from .wheel_rail import resolve_forces
-        f.fx, f.fy, f.fz = resolve_forces(f.N, f.Fxi, f.Feta, f.Ms, geo.delta)
-        self.u, self.v, self.acc = u1, v1, a1
-        t3 = time.perf_counter() if self.profile else 0.0
+        u_i, v_i, a_i = self.u[idx], self.v[idx], self.acc[idx]
+        # explicit Taylor predictor of the rail at t_{n+1}, used by the wheel–rail forces
+        u_pred = u_i + dt * v_i + 0.5 * dt * dt * a_i
+        v_pred = v_i + dt * a_i
+        t1 = time.perf_counter() if prof else 0.0
+        f, geo, arm_signed, dy, rail, irr = self._contact(self.q, self.qd, u_pred, v_pred, interp)
+        t2 = time.perf_counter() if prof else 0.0
+        self._advance_track(f, geo, dy, interp, u_pred, v_pred, u_i, v_i, a_i)
+        t3 = time.perf_counter() if prof else 0.0
         F = self.F0 + self.vehicle_load(f, geo, arm_signed) - self.C @ self.qd - self.K @ self.q
         self.qdd_prev = self.qdd
         self.qdd = F * self.Minv
-        t4 = time.perf_counter() if self.profile else 0.0
-        self.record(f, geo, irr, self._extra(rail))
-        if self.profile:
+        t4 = time.perf_counter() if prof else 0.0
+        self.record(f, geo, irr, self._extra(rail, idx))
+        if prof:
             self.timing["other"] += (t1 - t0) + (time.perf_counter() - t4)
             self.timing["track"] += t3 - t2
             self.timing["vehicle"] += t4 - t3
+
+    def _advance_track(self, f, geo, dy, interp, u_pred, v_pred, u_i, v_i, a_i):
+        """Generalized-α step of the track under the wheel–rail load, the rail's share of the Hertz
+        spring k_n (normal) and creep damper c_t (tangent) implicit: rank-one per contact zone, solved
+        with Woodbury's identity and the local K_eff⁻¹ columns. Corrects f in place so that wheel and
+        rail receive equal and opposite forces."""
+        ga, dt, n = self.newmark, self.dt, self.track.n
+        idx = interp[0]
+        B = self._interface_vectors(geo, dy, interp)                     # (8, 4, 10)
+        k_n = np.where(f.penetration > 0, 1.5 * f.N / np.where(f.penetration > 0, f.penetration, 1.0), 0.0)
+        c_t = f.c_t
+        gdc = ga.gamma * dt * ga.c0
+        # Newmark known parts at the contact DOFs: û, ṽ
+        u_hat = u_i + dt * v_i + dt * dt * (0.5 - ga.beta) * a_i
+        v_tilde = v_i + dt * (1 - ga.gamma) * a_i
+        Bu_pred = (B @ u_pred[:, :, None])[:, :, 0]
+        Bv_pred = (B @ v_pred[:, :, None])[:, :, 0]
+        Bt_known = (B[:, 2:] @ (gdc * u_hat - v_tilde)[:, :, None])[:, :, 0]
+        # force on the rail along each column = κ − D' (Bᵀ u_{n+1})
+        kappa = np.concatenate([k_n * Bu_pred[:, :2], c_t * (Bv_pred[:, 2:] + Bt_known)], axis=1)
+        Dp = np.concatenate([k_n, c_t * gdc], axis=1)
+        load = self.rail_forces(f, interp, dy)
+        load += np.bincount(idx.ravel(), weights=(kappa[:, None, :] @ B)[:, 0].ravel(), minlength=n)
+        u1 = ga.solve(ga.rhs(self.u, self.v, self.acc, load))
+        # Woodbury: (K + B D Bᵀ)⁻¹ r = u* − G B (I + D S)⁻¹ D Bᵀ u*, D = (1 − αf) D', S = Bᵀ G B
+        tr = self.track
+        etype = self.rail_index * tr.epb + ((idx[:, 0] % tr.block) % tr.rail_block) // 5
+        GB = self.G_cc_stack[etype] @ B.transpose(0, 2, 1)              # (8, 10, 4)
+        S = B @ GB                                                         # (8, 4, 4)
+        D = (1 - ga.af) * Dp
+        y = (B @ u1[idx][:, :, None])[:, :, 0]
+        beta = np.linalg.solve(np.eye(4)[None] + D[:, :, None] * S, (D * y)[:, :, None])   # (8, 4, 1)
+        corr = (self.G_local_stack[etype] @ (B.transpose(0, 2, 1) @ beta))[:, :, 0]       # (8, rows)
+        rows = ((idx[:, 0] // tr.block) * tr.block + self.G_row0)[:, None] + self._rows
+        u1 -= np.bincount(rows.ravel(), weights=corr.ravel(), minlength=n)[:n]
+        Bu1 = (B @ u1[idx][:, :, None])[:, :, 0]
+        load -= np.bincount(idx.ravel(), weights=((Dp * Bu1)[:, None, :] @ B)[:, 0].ravel(), minlength=n)
+        v1, a1 = ga.finish(self.u, self.v, self.acc, u1, load)
+        Bv1 = (B[:, 2:] @ v1[idx][:, :, None])[:, :, 0]
+        # the wheels receive the same corrected forces (Newton's third law holds exactly)
+        dpen = Bu1[:, :2] - Bu_pred[:, :2]
+        f.N = np.maximum(f.N + k_n * dpen, 0.0)
+        f.penetration = np.where(k_n > 0, np.maximum(f.penetration + dpen, 0.0), f.penetration)
+        f.Feta = f.Feta + c_t * (Bv1 - Bv_pred[:, 2:])
+        f.fx, f.fy, f.fz = resolve_forces(f.N, f.Fxi, f.Feta, f.Ms, geo.delta)
+        self.u, self.v, self.acc = u1, v1, a1
+
+
+def _copy_last(last: dict) -> dict:
+    out = {}
+    for k, v in last.items():
+        out[k] = {kk: vv.copy() for kk, vv in v.items()} if isinstance(v, dict) else (
+            v.copy() if isinstance(v, np.ndarray) else v)
+    return out

@@ -27,6 +27,10 @@ from .config import ConfigError, IrregularityParams
 
 Spectrum = Callable[[np.ndarray], np.ndarray]
 
+
+class RangeError(RuntimeError):
+    """A wheel has run beyond the synthesised irregularity (the run is longer than distance_m)."""
+
 # --- German high-speed spectra (ORE B176; Zhai 2020, §3.3) -----------------------------------
 _GER = {"german-low": (2.119e-7, 4.032e-7, 5.32e-8), "german-high": (6.125e-7, 1.080e-6, 1.032e-7)}
 _GER_OC, _GER_OR, _GER_OS, _GER_B = 0.8246, 0.0206, 0.4380, 0.75
@@ -153,14 +157,21 @@ class UniformCubicSpline:
         """(value, d/dx, d²/dx²) at x, each (len(x), channels)."""
         u = (np.asarray(x, float) - self.x0) / self.dx
         i = np.clip(np.floor(u).astype(int), 1, self.m - 3)
-        t = (u - i)[:, None]
-        c0, c1, c2, c3 = self.c[i - 1], self.c[i], self.c[i + 1], self.c[i + 2]
-        t2, t3 = t * t, t * t * t
-        val = (c0 * (1 - t) ** 3 + c1 * (3 * t3 - 6 * t2 + 4) + c2 * (-3 * t3 + 3 * t2 + 3 * t + 1) + c3 * t3) / 6
-        d1 = (-c0 * (1 - t) ** 2 + c1 * (3 * t2 - 4 * t) + c2 * (-3 * t2 + 2 * t + 1) + c3 * t2) / (2 * self.dx)
-        d2 = (c0 * (1 - t) + c1 * (3 * t - 2) + c2 * (1 - 3 * t) + c3 * t) / self.dx ** 2
-        return val, d1, d2
+        t = u - i
+        t2 = t * t
+        t3 = t2 * t
+        s = 1 - t
+        # cubic B-spline basis and its derivatives on the four neighbouring coefficients
+        B = np.stack([s * s * s, 3 * t3 - 6 * t2 + 4, -3 * t3 + 3 * t2 + 3 * t + 1, t3], axis=1) / 6
+        B1 = np.stack([-s * s, 3 * t2 - 4 * t, -3 * t2 + 2 * t + 1, t2], axis=1) / (2 * self.dx)
+        B2 = np.stack([s, 3 * t - 2, 1 - 3 * t, t], axis=1) / self.dx ** 2
+        C = self.c[i[:, None] + _NEIGH]                            # (n, 4, channels)
+        return (B[:, None, :] @ C)[:, 0], (B1[:, None, :] @ C)[:, 0], (B2[:, None, :] @ C)[:, 0]
 
+
+_NEIGH = np.arange(-1, 3)
+
+FADE_IN_M = 20.0   # m, length over which random irregularity fades in
 
 CHANNELS = ("r_L", "r_R", "y_L", "y_R")
 
@@ -233,7 +244,7 @@ class IrregularitySample:
 class RailIrregularity:
     """Left/right vertical and lateral irregularity along the track, with the 3-D cross-distribution."""
 
-    def __init__(self, params: IrregularityParams, x_start: float, x_end: float):
+    def __init__(self, params: IrregularityParams, x_start: float, x_end: float, fade_start: float | None = None):
         self.params = params
         dx = params.sample_spacing
         n = int(math.ceil((x_end - x_start) / dx)) + 1
@@ -253,9 +264,10 @@ class RailIrregularity:
             ch["r_R"] = comp["vertical"] - comp["cross_level"] / 2
             ch["y_L"] = comp["alignment"] - comp["gauge"] / 2
             ch["y_R"] = comp["alignment"] + comp["gauge"] / 2
-            # fade in over the first wavelength_max/4 so the run starts from static equilibrium
-            fade = min(params.wavelength_max / 4, (x_end - x_start) / 4)
-            ramp = np.clip((x - x_start) / fade, 0, 1)
+            # zero behind fade_start (the leading wheelset at t = 0), then faded in over FADE_IN_M, so
+            # that the run starts from the static equilibrium on perfect track
+            x0 = x_start if fade_start is None else fade_start
+            ramp = np.clip((x - x0) / FADE_IN_M, 0, 1)
             ramp = 0.5 - 0.5 * np.cos(np.pi * ramp)
             for c in CHANNELS:
                 ch[c] *= ramp
@@ -274,12 +286,16 @@ class RailIrregularity:
         if params.grid_file:
             self.cross = read_cross_distribution(params.grid_file)
         self.is_3d = self.cross is not None or math.isfinite(params.sigma)
+        self.is_zero = not any(np.any(v != 0) for v in ch.values())
+
+    def check_range(self, x_wheels: np.ndarray) -> None:
+        if x_wheels.min() < self.spline.x_min or x_wheels.max() > self.spline.x_max:
+            raise RangeError(f"contact point at x = {x_wheels.min():.2f}..{x_wheels.max():.2f} m is outside "
+                             f"the irregularity range {self.spline.x_min:.2f}..{self.spline.x_max:.2f} m "
+                             "(raise distance_m)")
 
     def sample(self, x_wheels: np.ndarray, sides_left: np.ndarray) -> IrregularitySample:
         """Irregularity at the contact points x (n,) of wheels on the left (True) or right rail."""
-        if x_wheels.min() < self.spline.x_min or x_wheels.max() > self.spline.x_max:
-            raise ConfigError(f"contact point at x = {x_wheels.min():.2f}..{x_wheels.max():.2f} m is outside "
-                              f"the irregularity range {self.spline.x_min:.2f}..{self.spline.x_max:.2f} m")
         v, d1, d2 = self.spline(x_wheels)
         iz = np.where(sides_left, 0, 1)
         iy = iz + 2

@@ -32,6 +32,7 @@ from scipy.sparse.linalg import splu
 from .config import TrackParams
 
 NODE_DOF = 5               # w, w', v, v', phi
+_FIVE = np.arange(5)
 W, WX, V, VX, PHI = range(5)
 
 
@@ -137,19 +138,25 @@ class Track:
         Returns idx, Nw, Nv, Nphi with e.g. w(x) = (Nw * u[idx]).sum(1).
         """
         h = self.h
-        node = np.clip((x_local / h).astype(int), 0, self.nodes_per_rail - 2)
-        xi = x_local / h - node
-        H = np.stack([1 - 3 * xi ** 2 + 2 * xi ** 3, h * (xi - 2 * xi ** 2 + xi ** 3),
-                      3 * xi ** 2 - 2 * xi ** 3, h * (-xi ** 2 + xi ** 3)], axis=1)
-        L = np.stack([1 - xi, xi], axis=1)
+        s = x_local / h
+        node = np.clip(s.astype(int), 0, self.nodes_per_rail - 2)
+        xi = s - node
+        xi2 = xi * xi
+        xi3 = xi2 * xi
+        n = xi.size
+        N = np.zeros((3, n, 10))
+        N[0, :, 0] = N[1, :, 2] = 1 - 3 * xi2 + 2 * xi3
+        N[0, :, 1] = N[1, :, 3] = h * (xi - 2 * xi2 + xi3)
+        N[0, :, 5] = N[1, :, 7] = 3 * xi2 - 2 * xi3
+        N[0, :, 6] = N[1, :, 8] = h * (xi3 - xi2)
+        N[2, :, 4] = 1 - xi
+        N[2, :, 9] = xi
         n1 = self.node_dof(rail, node, 0)
         n2 = self.node_dof(rail, node + 1, 0)
-        idx = np.concatenate([n1[:, None] + np.arange(5), n2[:, None] + np.arange(5)], axis=1)
-        z = np.zeros_like(xi)
-        Nw = np.stack([H[:, 0], H[:, 1], z, z, z, H[:, 2], H[:, 3], z, z, z], axis=1)
-        Nv = np.stack([z, z, H[:, 0], H[:, 1], z, z, z, H[:, 2], H[:, 3], z], axis=1)
-        Nphi = np.stack([z, z, z, z, L[:, 0], z, z, z, z, L[:, 1]], axis=1)
-        return idx, Nw, Nv, Nphi
+        idx = np.empty((n, 10), dtype=np.intp)
+        idx[:, :5] = n1[:, None] + _FIVE
+        idx[:, 5:] = n2[:, None] + _FIVE
+        return idx, N[0], N[1], N[2]
 
     def static_solver(self):
         return splu(self.K.tocsc())
@@ -198,35 +205,40 @@ class GeneralizedAlphaTrack:
         self.chol = cholesky_banded(ab, lower=False, check_finite=False)
         self.M, self.C, self.K = M, C, K
         self.f_prev = np.zeros(n)
+        # the right-hand side is linear in (u, v, a): one sparse product with the stacked state
+        b, g, c0 = self.beta, self.gamma, self.c0
+        Ru = (1 - am) * c0 * M + (1 - af) * g * dt * c0 * C - af * K
+        Rv = (1 - am) * c0 * dt * M + ((1 - af) * (g * dt * c0 * dt - 1) - af) * C
+        Ra = ((1 - am) * c0 * dt * dt * (0.5 - b) - am) * M \
+            + (1 - af) * (g * dt * c0 * dt * dt * (0.5 - b) - dt * (1 - g)) * C
+        self.R = sp.hstack([Ru, Rv, Ra]).tocsr()
+        self._stack = np.empty(3 * n)
 
     def predictors(self, u, v, a):
         """û = u + Δt v + Δt²(1/2 - β) a and ṽ = v + Δt (1 - γ) a (Newmark's known parts)."""
         dt = self.dt
         return u + dt * v + dt * dt * (0.5 - self.beta) * a, v + dt * (1 - self.gamma) * a
 
-    def rhs(self, u, v, a, f_next, u_hat=None, v_tilde=None):
-        if u_hat is None:
-            u_hat, v_tilde = self.predictors(u, v, a)
-        am, af, dt = self.am, self.af, self.dt
-        return ((1 - af) * f_next + af * self.f_prev
-                + self.M @ ((1 - am) * self.c0 * u_hat - am * a)
-                + self.C @ ((1 - af) * (self.gamma * dt * self.c0 * u_hat - v_tilde) - af * v)
-                - af * (self.K @ u))
+    def rhs(self, u, v, a, f_next):
+        n = u.size
+        st = self._stack
+        st[:n], st[n:2 * n], st[2 * n:] = u, v, a
+        return (1 - self.af) * f_next + self.af * self.f_prev + self.R @ st
 
     def solve(self, rhs):
         return cho_solve_banded((self.chol, False), rhs, check_finite=False)
 
-    def finish(self, u_hat, v_tilde, u1, f_next):
+    def finish(self, u, v, a, u1, f_next):
         """Acceleration and velocity at t_{n+1}; remembers f_{n+1} for the next step."""
+        u_hat, v_tilde = self.predictors(u, v, a)
         a1 = self.c0 * (u1 - u_hat)
         v1 = v_tilde + self.gamma * self.dt * a1
         self.f_prev = f_next
         return v1, a1
 
     def step(self, u, v, a, f):
-        u_hat, v_tilde = self.predictors(u, v, a)
-        u1 = self.solve(self.rhs(u, v, a, f, u_hat, v_tilde))
-        v1, a1 = self.finish(u_hat, v_tilde, u1, f)
+        u1 = self.solve(self.rhs(u, v, a, f))
+        v1, a1 = self.finish(u, v, a, u1, f)
         return u1, v1, a1
 
     def local_compliance(self, first_dofs: np.ndarray, reach_bays: int):

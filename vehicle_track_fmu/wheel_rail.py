@@ -18,7 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .creep import KalkerCoefficients, fastsim, kalker_linear, shen_hedrick_elkins
-from .normal_contact import hertz_ellipse, relative_curvatures
 
 N_WHEELS = 8
 WHEELSET_OF_WHEEL = np.repeat(np.arange(4), 2)
@@ -37,40 +36,33 @@ class CreepModel:
     shear_modulus: float
     youngs_modulus: float
     poisson: float
+    speed: float
 
     def __post_init__(self):
         self.coeffs = KalkerCoefficients(self.poisson)
 
-    def ellipse(self, N, radius, delta, kappa_w, kappa_r):
-        A, B = relative_curvatures(radius, delta, kappa_w, kappa_r)
-        a, b, _, _ = hertz_ellipse(np.maximum(N, 1.0), A, B, self.youngs_modulus, self.poisson)
-        return a, b
+    def forces(self, xi, eta, spin, N, a, b, coeffs):
+        """(Fξ, Fη, Ms) on the wheel for every contact, zero where N = 0; and ∂Fη/∂(V η) [N s/m].
 
-    def forces(self, xi, eta, spin, N, a, b):
-        """(Fξ, Fη, Ms) on the wheel for every contact; zero where N = 0."""
+        The last is the secant of the creep law (Kalker's f22 scaled by |F|/|F_linear|) divided by V:
+        how the lateral creep force responds to a tangential rail velocity (see hertz_coupling).
+        """
         G, mu = self.shear_modulus, self.friction
+        Fx_l, Fy_l, Mz_l = kalker_linear(xi, eta, spin, a, b, G, self.coeffs, coeffs)
         if self.law.startswith("fastsim"):
             shape = N.shape
             Fx, Fy, Mz = fastsim(xi.ravel(), eta.ravel(), spin.ravel(), a.ravel(), b.ravel(), N.ravel(),
                                  G, mu, self.coeffs, n_x=16, n_y=16, bound=self.law.split("-")[1])
             Fx, Fy, Mz = Fx.reshape(shape), Fy.reshape(shape), Mz.reshape(shape)
+        elif self.law == "kalker-she":
+            Fx, Fy, Mz = shen_hedrick_elkins(Fx_l, Fy_l, Mz_l, N, mu)
         else:
-            Fx, Fy, Mz = kalker_linear(xi, eta, spin, a, b, G, self.coeffs)
-            if self.law == "kalker-she":
-                Fx, Fy, Mz = shen_hedrick_elkins(Fx, Fy, Mz, N, mu)
+            Fx, Fy, Mz = Fx_l, Fy_l, Mz_l
         on = N > 0
-        return np.where(on, Fx, 0.0), np.where(on, Fy, 0.0), np.where(on, Mz, 0.0)
-
-    def lateral_damping(self, xi, eta, spin, a, b, Feta, Fxi, V: float):
-        """∂F_η/∂v_t [N s/m]: how the lateral creep force responds to a tangential rail velocity.
-
-        Secant of the creep law: Kalker's f22 / V scaled by |F| / |F_linear| (the saturation).
-        """
-        Fx_l, Fy_l, _ = kalker_linear(xi, eta, spin, a, b, self.shear_modulus, self.coeffs)
         lin = np.hypot(Fx_l, Fy_l)
-        eps = np.where(lin > 0, np.hypot(Fxi, Feta) / np.where(lin > 0, lin, 1.0), 1.0)
-        _, C22, _, _ = self.coeffs(a, b)
-        return np.minimum(eps, 1.0) * self.shear_modulus * a * b * C22 / max(V, V_MIN)
+        eps = np.where(lin > 0, np.hypot(Fx, Fy) / np.where(lin > 0, lin, 1.0), 1.0)
+        c_t = np.where(on, np.minimum(eps, 1.0) * G * a * b * coeffs[1] / max(self.speed, V_MIN), 0.0)
+        return np.where(on, Fx, 0.0), np.where(on, Fy, 0.0), np.where(on, Mz, 0.0), c_t
 
 
 @dataclass
@@ -95,6 +87,7 @@ class ContactForces:
     xi: np.ndarray; eta: np.ndarray; spin: np.ndarray
     a: np.ndarray; b: np.ndarray
     penetration: np.ndarray
+    c_t: np.ndarray = None            # tangential creep damping ∂Fη/∂v_t, N s/m
 
 
 def creepages(kin: WheelKinematics, radius, delta, R0: float, arm_signed, irr_rate_y, irr_rate_z,
