@@ -202,8 +202,8 @@ class ContactTable:
     def lookup(self, de: np.ndarray):
         """ContactPoints (and ContactConstants, or None) at the displacements de (n,)."""
         u = (np.asarray(de, float) - self.de0) / self.step
-        i = np.clip(u.astype(int), 0, self.n - 2)
-        w = np.clip(u - i, 0.0, 1.0)[:, None, None]
+        i = np.minimum(np.maximum(u.astype(int), 0), self.n - 2)     # (np.clip is slow on small arrays)
+        w = np.minimum(np.maximum(u - i, 0.0), 1.0)[:, None, None]
         v = self.stack[i] * (1 - w) + self.stack[i + 1] * w
         pts = ContactPoints(*(v[:, j] for j in range(self.n_geo)))
         cc = ContactConstants(*(v[:, j] for j in range(self.n_geo, v.shape[1]))) if self.has_constants else None

@@ -73,6 +73,7 @@ class VehicleTrackSystem:
         self.i_spin = self.i_y + 3
         self.i_yaw = self.i_y + 4
         self.ws_dofs = np.concatenate([np.arange(i, i + 5) for i in self.i_y])
+        self.wheel_dofs = self.ws_dofs.reshape(4, 5)[WHEELSET_OF_WHEEL]
         # secondary actuator force maps (relative vertical displacement car body − bogie)
         self.act_map = np.stack([self.vehicle.secondary_jacobian(b, s) for b in (1, 2) for s in (-1.0, 1.0)])
         # track window and irregularity range
@@ -128,12 +129,12 @@ class VehicleTrackSystem:
 
     def wheel_kinematics(self, q, qd, z_offset, rail) -> WheelKinematics:
         w, wd, vv, vd, ph, phd, _ = rail
-        ws = WHEELSET_OF_WHEEL
+        Q = q[self.wheel_dofs]                          # (8, 5): each wheel's wheelset [y, z, φ, β, ψ]
+        Qd = qd[self.wheel_dofs]
         return WheelKinematics(
-            y=q[self.i_y][ws], yd=qd[self.i_y][ws], z=q[self.i_z][ws] + z_offset[ws], zd=qd[self.i_z][ws],
-            roll=q[self.i_roll][ws], rolld=qd[self.i_roll][ws], spind=qd[self.i_spin][ws],
-            yaw=q[self.i_yaw][ws], yawd=qd[self.i_yaw][ws], rail_w=w, rail_wd=wd, rail_v=vv, rail_vd=vd,
-            rail_phi=ph, rail_phid=phd, speed=self.V)
+            y=Q[:, 0], yd=Qd[:, 0], z=Q[:, 1] + z_offset[WHEELSET_OF_WHEEL], zd=Qd[:, 1], roll=Q[:, 2],
+            rolld=Qd[:, 2], spind=Qd[:, 3], yaw=Q[:, 4], yawd=Qd[:, 4], rail_w=w, rail_wd=wd, rail_v=vv,
+            rail_vd=vd, rail_phi=ph, rail_phid=phd, speed=self.V)
 
     def contact_constants(self, geo) -> ContactConstants:
         """Load-independent Hertz ellipse, exact Hertz coefficient and Kalker coefficients of contacts."""

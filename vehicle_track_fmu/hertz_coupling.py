@@ -30,7 +30,7 @@ import numpy as np
 from .config import Scenario
 from .coupled_system import VehicleTrackSystem
 from .normal_contact import hertz_force
-from .track import GeneralizedAlphaTrack
+from .track import NODE_DOF, GeneralizedAlphaTrack
 from .vehicle import N_DOF
 from .wheel_rail import SIGMA, ContactForces, resolve_forces
 
@@ -157,19 +157,13 @@ class HertzCoupledModel(VehicleTrackSystem):
         self.G_cc_stack = np.stack(G_cc)                      # (types, 10, 10)
         self._rows = np.arange(self.G_local_stack.shape[1])
 
-    def _interface_vectors(self, geo, dy, interp):
-        """B (8, 4, 10): displacement of each zone's rail contact point along its normal n (columns
-        0, 1) and tangent t (columns 2, 3), as rows over the 10 DOFs of the rail element under it."""
+    def _tangent_vectors(self, geo, dy, interp):
+        """B (8, 2, 10): velocity of each zone's rail contact point along its tangent t, as rows over the
+        10 DOFs of the rail element under the wheel (head lateral v + h φ, contact vertical w + Δy φ)."""
         _, Nw, Nv, Nphi = interp
-        h = self.sc.track.head_height
-        lat = (Nv + h * Nphi)[:, None, :]                                 # head lateral, right +
-        vert = Nw[:, None, :] + dy[:, :, None] * Nphi[:, None, :]         # contact point vertical, down +
-        s, c = np.sin(geo.delta)[:, :, None], np.cos(geo.delta)[:, :, None]
-        sig = SIGMA[:, None, None]
-        B = np.empty((8, 4, 10))
-        B[:, :2] = sig * s * lat - c * vert
-        B[:, 2:] = sig * c * lat + s * vert
-        return B
+        lat = (Nv + self.sc.track.head_height * Nphi)[:, None, :]
+        vert = Nw[:, None, :] + dy[:, :, None] * Nphi[:, None, :]
+        return (SIGMA[:, None, None] * np.cos(geo.delta)[:, :, None]) * lat + np.sin(geo.delta)[:, :, None] * vert
 
     def step(self):
         dt = self.dt
@@ -192,7 +186,7 @@ class HertzCoupledModel(VehicleTrackSystem):
         t1 = time.perf_counter() if prof else 0.0
         f, geo, arm_signed, dy, rail, irr = self._contact(self.q, self.qd, u_pred, v_pred, interp)
         t2 = time.perf_counter() if prof else 0.0
-        self._advance_track(f, geo, dy, interp, u_pred, v_pred, u_i, v_i, a_i)
+        self._advance_track(f, geo, dy, interp, v_pred, u_i, v_i, a_i)
         t3 = time.perf_counter() if prof else 0.0
         F = self.F0 + self.vehicle_load(f, geo, arm_signed) - self.C @ self.qd - self.K @ self.q
         self.qdd_prev = self.qdd
@@ -204,49 +198,45 @@ class HertzCoupledModel(VehicleTrackSystem):
             self.timing["track"] += t3 - t2
             self.timing["vehicle"] += t4 - t3
 
-    def _advance_track(self, f, geo, dy, interp, u_pred, v_pred, u_i, v_i, a_i):
-        """Generalized-α step of the track under the wheel–rail load, the rail's share of the Hertz
-        spring k_n (normal) and creep damper c_t (tangent) implicit: rank-one per contact zone, solved
-        with Woodbury's identity and the local K_eff⁻¹ columns. Corrects f in place so that wheel and
-        rail receive equal and opposite forces."""
-        ga, dt, n = self.newmark, self.dt, self.track.n
+    def _advance_track(self, f, geo, dy, interp, v_pred, u_i, v_i, a_i):
+        """Generalized-α step of the track under the explicit wheel–rail load, with the rail's share of
+        the creep damper c_t (along each contact's tangent) implicit: a rank-one term per contact zone,
+        solved with Woodbury's identity on the local K_eff⁻¹ columns. Corrects f in place, so that wheel
+        and rail receive equal and opposite forces."""
+        ga, dt, n, tr = self.newmark, self.dt, self.track.n, self.track
         idx = interp[0]
-        B = self._interface_vectors(geo, dy, interp)                     # (8, 4, 10)
-        k_n = np.where(f.penetration > 0, 1.5 * f.N / np.where(f.penetration > 0, f.penetration, 1.0), 0.0)
+        B = self._tangent_vectors(geo, dy, interp)                       # (8, 2, 10)
         c_t = f.c_t
         gdc = ga.gamma * dt * ga.c0
-        # Newmark known parts at the contact DOFs: û, ṽ
-        u_hat = u_i + dt * v_i + dt * dt * (0.5 - ga.beta) * a_i
-        v_tilde = v_i + dt * (1 - ga.gamma) * a_i
-        Bu_pred = (B @ u_pred[:, :, None])[:, :, 0]
-        Bv_pred = (B @ v_pred[:, :, None])[:, :, 0]
-        Bt_known = (B[:, 2:] @ (gdc * u_hat - v_tilde)[:, :, None])[:, :, 0]
-        # force on the rail along each column = κ − D' (Bᵀ u_{n+1})
-        kappa = np.concatenate([k_n * Bu_pred[:, :2], c_t * (Bv_pred[:, 2:] + Bt_known)], axis=1)
-        Dp = np.concatenate([k_n, c_t * gdc], axis=1)
+        u_hat = u_i + dt * v_i + dt * dt * (0.5 - ga.beta) * a_i        # Newmark's known parts at the
+        v_tilde = v_i + dt * (1 - ga.gamma) * a_i                        # contact DOFs
+        known = np.stack([v_pred, gdc * u_hat - v_tilde], axis=2)        # (8, 10, 2)
+        Bk = B @ known                                                   # (8, 2 zones, 2)
+        Bv_pred = Bk[:, :, 0]
+        # rail force along t: κ − D' Bᵀu_{n+1}, with κ = c_t (v_t,pred − Bᵀṽ + γΔt c0 Bᵀû), D' = γΔt c0 c_t
+        kappa = c_t * (Bk[:, :, 0] + Bk[:, :, 1])
+        Dp = gdc * c_t
         load = self.rail_forces(f, interp, dy)
         load += np.bincount(idx.ravel(), weights=(kappa[:, None, :] @ B)[:, 0].ravel(), minlength=n)
         u1 = ga.solve(ga.rhs(self.u, self.v, self.acc, load))
-        # Woodbury: (K + B D Bᵀ)⁻¹ r = u* − G B (I + D S)⁻¹ D Bᵀ u*, D = (1 − αf) D', S = Bᵀ G B
-        tr = self.track
-        etype = self.rail_index * tr.epb + ((idx[:, 0] % tr.block) % tr.rail_block) // 5
-        GB = self.G_cc_stack[etype] @ B.transpose(0, 2, 1)              # (8, 10, 4)
-        S = B @ GB                                                         # (8, 4, 4)
+        # Woodbury: (K + B D Bᵀ)⁻¹ r = u* − G B (I + D S)⁻¹ D Bᵀ u*, D = (1 − αf) D', S = Bᵀ G B (2×2)
+        etype = self.rail_index * tr.epb + ((idx[:, 0] % tr.block) % tr.rail_block) // NODE_DOF
+        Bt = B.transpose(0, 2, 1)
+        S = B @ (self.G_cc_stack[etype] @ Bt)                             # (8, 2, 2)
         D = (1 - ga.af) * Dp
-        y = (B @ u1[idx][:, :, None])[:, :, 0]
-        beta = np.linalg.solve(np.eye(4)[None] + D[:, :, None] * S, (D * y)[:, :, None])   # (8, 4, 1)
-        corr = (self.G_local_stack[etype] @ (B.transpose(0, 2, 1) @ beta))[:, :, 0]       # (8, rows)
+        y = D * (B @ u1[idx][:, :, None])[:, :, 0]
+        A00, A01 = 1 + D[:, 0] * S[:, 0, 0], D[:, 0] * S[:, 0, 1]
+        A10, A11 = D[:, 1] * S[:, 1, 0], 1 + D[:, 1] * S[:, 1, 1]
+        det = A00 * A11 - A01 * A10
+        beta = np.stack([(A11 * y[:, 0] - A01 * y[:, 1]) / det, (A00 * y[:, 1] - A10 * y[:, 0]) / det], axis=1)
+        corr = (self.G_local_stack[etype] @ (Bt @ beta[:, :, None]))[:, :, 0]   # (8, rows)
         rows = ((idx[:, 0] // tr.block) * tr.block + self.G_row0)[:, None] + self._rows
         u1 -= np.bincount(rows.ravel(), weights=corr.ravel(), minlength=n)[:n]
         Bu1 = (B @ u1[idx][:, :, None])[:, :, 0]
         load -= np.bincount(idx.ravel(), weights=((Dp * Bu1)[:, None, :] @ B)[:, 0].ravel(), minlength=n)
         v1, a1 = ga.finish(self.u, self.v, self.acc, u1, load)
-        Bv1 = (B[:, 2:] @ v1[idx][:, :, None])[:, :, 0]
-        # the wheels receive the same corrected forces (Newton's third law holds exactly)
-        dpen = Bu1[:, :2] - Bu_pred[:, :2]
-        f.N = np.maximum(f.N + k_n * dpen, 0.0)
-        f.penetration = np.where(k_n > 0, np.maximum(f.penetration + dpen, 0.0), f.penetration)
-        f.Feta = f.Feta + c_t * (Bv1 - Bv_pred[:, 2:])
+        # the wheels receive the same corrected creep force (Newton's third law holds exactly)
+        f.Feta = f.Feta + c_t * ((B @ v1[idx][:, :, None])[:, :, 0] - Bv_pred)
         f.fx, f.fy, f.fz = resolve_forces(f.N, f.Fxi, f.Feta, f.Ms, geo.delta)
         self.u, self.v, self.acc = u1, v1, a1
 

@@ -139,7 +139,7 @@ class Track:
         """
         h = self.h
         s = x_local / h
-        node = np.clip(s.astype(int), 0, self.nodes_per_rail - 2)
+        node = np.minimum(np.maximum(s.astype(int), 0), self.nodes_per_rail - 2)
         xi = s - node
         xi2 = xi * xi
         xi3 = xi2 * xi
@@ -151,8 +151,10 @@ class Track:
         N[0, :, 6] = N[1, :, 8] = h * (xi3 - xi2)
         N[2, :, 4] = 1 - xi
         N[2, :, 9] = xi
-        n1 = self.node_dof(rail, node, 0)
-        n2 = self.node_dof(rail, node + 1, 0)
+        bay, local = np.divmod(node, self.epb)
+        n1 = bay * self.block + rail * self.rail_block + local * NODE_DOF
+        bay2, local2 = np.divmod(node + 1, self.epb)
+        n2 = bay2 * self.block + rail * self.rail_block + local2 * NODE_DOF
         idx = np.empty((n, 10), dtype=np.intp)
         idx[:, :5] = n1[:, None] + _FIVE
         idx[:, 5:] = n2[:, None] + _FIVE

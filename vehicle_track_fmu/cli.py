@@ -1,0 +1,83 @@
+"""Command line: ``vehicle-track-fmu run | presets | outputs`` (thin over the package)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from .config import ConfigError, load_scenario, models_dir
+
+
+def _cmd_run(args) -> int:
+    from .results import plot_run, write_csv, write_summary
+    from .simulator import SimulationError, simulate
+
+    scenario = load_scenario(args.scenario, args.set or [])
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    result = simulate(scenario, stop_time=args.stop_time, progress=not args.no_progress)
+    wall = time.perf_counter() - t0
+    csv = write_csv(out / "results.csv", result)
+    meta = {"scenario": scenario.source, "overrides": args.set or [], "contact_model": scenario.contact_model,
+            "dt": scenario.dt, "speed_kmh": scenario.speed_kmh, "simulated_s": float(result["time"][-1]),
+            "wall_s": wall}
+    write_summary(out / "summary.json", result, meta)
+    figs = [] if args.no_plots else plot_run(result, out, f"({Path(scenario.source).stem})")
+    print(f"wrote {csv} ({result.size} rows), {out / 'summary.json'}" + (f", {len(figs)} figures" if figs else ""))
+    print(f"simulated {meta['simulated_s']:.3f} s in {wall:.1f} s wall time")
+    for k in ("ws1.L.Q", "ws1.R.Q", "ws1.L.Y", "ws1.H", "carbody.az"):
+        x = result[k]
+        print(f"  {k:12s} min {x.min():12.5g}  max {x.max():12.5g}")
+    return 0
+
+
+def _cmd_presets(args) -> int:
+    root = models_dir()
+    for kind in ("vehicles", "tracks", "scenarios", "profiles"):
+        names = sorted(p.stem if kind != "profiles" else p.name for p in (root / kind).glob("*")
+                       if p.is_file() and not p.name.startswith("_"))
+        print(f"{kind}: {', '.join(names)}")
+    return 0
+
+
+def _cmd_outputs(args) -> int:
+    from .outputs import OUTPUTS
+    for o in OUTPUTS:
+        print(f"{o.name:22s} [{o.unit}]  {o.description}")
+    return 0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="vehicle-track-fmu",
+                                description="3-D vehicle–track coupled dynamics (and its FMU)")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run a scenario with the package (no FMU) and write results")
+    r.add_argument("scenario", help="preset name (models/scenarios) or path to a scenario TOML")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a (dotted) scenario key")
+    r.add_argument("--out", default="out", help="output folder (default: out)")
+    r.add_argument("--stop-time", type=float, default=None, help="simulated time [s] (default: distance/speed)")
+    r.add_argument("--no-progress", action="store_true")
+    r.add_argument("--no-plots", action="store_true")
+    r.set_defaults(fn=_cmd_run)
+    sub.add_parser("presets", help="list the shipped vehicles, tracks, scenarios, profiles").set_defaults(
+        fn=_cmd_presets)
+    sub.add_parser("outputs", help="list the output variables with units").set_defaults(fn=_cmd_outputs)
+    args = p.parse_args(argv)
+    try:
+        return args.fn(args)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # SimulationError and friends: a message, not a traceback
+        from .simulator import SimulationError
+        from .irregularity import RangeError
+        if isinstance(exc, (SimulationError, RangeError)):
+            print(f"error: {exc}", file=sys.stderr)
+            return 3
+        raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())
