@@ -74,60 +74,67 @@ def _get(data: Mapping, dotted: str):
     return node
 
 
-def number(src: str, data: Mapping, key: str, rule: str = "positive", default: float | None = None) -> float:
+def number(src: str, data: Mapping, key: str, rule: str = "positive", default: float | None = None,
+           label: str = "") -> float:
     """Read ``key`` (dotted) as a finite real number obeying ``rule``; the error names src and key."""
+    shown = label or key
     try:
         v = _get(data, key)
     except KeyError:
         if default is not None:
             return float(default)
-        raise ConfigError(f"{src}: key '{key}' is missing") from None
+        raise ConfigError(f"{src}: key '{shown}' is missing") from None
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ConfigError(f"{src}: key '{key}' must be a number, got {type(v).__name__} {v!r}")
+        raise ConfigError(f"{src}: key '{shown}' must be a number, got {type(v).__name__} {v!r}")
     v = float(v)
     if not math.isfinite(v):
-        raise ConfigError(f"{src}: key '{key}' must be finite, got {v}")
+        raise ConfigError(f"{src}: key '{shown}' must be finite, got {v}")
     ok, why = _RULES[rule]
     if not ok(v):
-        raise ConfigError(f"{src}: key '{key}' {why}, got {v}")
+        raise ConfigError(f"{src}: key '{shown}' {why}, got {v}")
     return v
 
 
-def integer(src: str, data: Mapping, key: str, minimum: int = 0, default: int | None = None) -> int:
+def integer(src: str, data: Mapping, key: str, minimum: int = 0, default: int | None = None,
+            label: str = "") -> int:
+    shown = label or key
     try:
         v = _get(data, key)
     except KeyError:
         if default is not None:
             return default
-        raise ConfigError(f"{src}: key '{key}' is missing") from None
+        raise ConfigError(f"{src}: key '{shown}' is missing") from None
     if isinstance(v, bool) or not isinstance(v, int):
-        raise ConfigError(f"{src}: key '{key}' must be an integer, got {type(v).__name__} {v!r}")
+        raise ConfigError(f"{src}: key '{shown}' must be an integer, got {type(v).__name__} {v!r}")
     if v < minimum:
-        raise ConfigError(f"{src}: key '{key}' must be >= {minimum}, got {v}")
+        raise ConfigError(f"{src}: key '{shown}' must be >= {minimum}, got {v}")
     return v
 
 
-def choice(src: str, data: Mapping, key: str, options: tuple[str, ...], default: str | None = None) -> str:
+def choice(src: str, data: Mapping, key: str, options: tuple[str, ...], default: str | None = None,
+           label: str = "") -> str:
+    shown = label or key
     try:
         v = _get(data, key)
     except KeyError:
         if default is not None:
             return default
-        raise ConfigError(f"{src}: key '{key}' is missing") from None
+        raise ConfigError(f"{src}: key '{shown}' is missing") from None
     if not isinstance(v, str) or v not in options:
-        raise ConfigError(f"{src}: key '{key}' must be one of {list(options)}, got {v!r}")
+        raise ConfigError(f"{src}: key '{shown}' must be one of {list(options)}, got {v!r}")
     return v
 
 
-def text(src: str, data: Mapping, key: str, default: str | None = None) -> str:
+def text(src: str, data: Mapping, key: str, default: str | None = None, label: str = "") -> str:
+    shown = label or key
     try:
         v = _get(data, key)
     except KeyError:
         if default is not None:
             return default
-        raise ConfigError(f"{src}: key '{key}' is missing") from None
+        raise ConfigError(f"{src}: key '{shown}' is missing") from None
     if not isinstance(v, str) or not v:
-        raise ConfigError(f"{src}: key '{key}' must be a non-empty string, got {v!r}")
+        raise ConfigError(f"{src}: key '{shown}' must be a non-empty string, got {v!r}")
     return v
 
 
@@ -392,10 +399,12 @@ def _irregularity(src: str, d: Mapping) -> IrregularityParams:
         if not isinstance(dd, Mapping):
             raise ConfigError(f"{src}: key '{pre}' must be a table")
         reject_unknown(src, dd, {"kind": 0, "x": 0, "length": 0, "depth": 0, "rail": 0}, pre + ".")
-        defects.append(Defect(kind=choice(src, dd, "kind", DEFECT_KINDS),
-                              x=number(src, dd, "x", "finite"), length=number(src, dd, "length"),
-                              depth=number(src, dd, "depth", "nonnegative"),
-                              rail=choice(src, dd, "rail", ("left", "right", "both"), default="both")))
+        defects.append(Defect(kind=choice(src, dd, "kind", DEFECT_KINDS, label=f"{pre}.kind"),
+                              x=number(src, dd, "x", "finite", label=f"{pre}.x"),
+                              length=number(src, dd, "length", label=f"{pre}.length"),
+                              depth=number(src, dd, "depth", "nonnegative", label=f"{pre}.depth"),
+                              rail=choice(src, dd, "rail", ("left", "right", "both"), default="both",
+                                          label=f"{pre}.rail")))
     return IrregularityParams(
         spectrum=spectrum, seed=integer(src, d, f"{k}.seed", default=1), wavelength_min=wl_min,
         wavelength_max=wl_max, components=tuple(comps),
@@ -443,11 +452,11 @@ def scenario_from_dict(d: Mapping, src: str = "<scenario>", base_dir: Path | Non
     dt_default = 1e-4
     contact_model = choice(src, d, "contact_model", CONTACT_MODELS, default="hertz")
     dt = number(src, d, "dt", default=dt_default)
+    if dt > 0.01:
+        raise ConfigError(f"{src}: key 'dt' ({dt} s) is larger than 0.01 s, beyond any stable use of this model")
     out_int = number(src, d, "output_interval", default=max(1e-3, dt))
     if out_int < dt * (1 - 1e-9):
         raise ConfigError(f"{src}: key 'output_interval' ({out_int}) must be >= 'dt' ({dt})")
-    if dt > 0.01:
-        raise ConfigError(f"{src}: key 'dt' ({dt} s) is larger than 0.01 s, beyond any stable use of this model")
     irr = _irregularity(src, d)
     if irr.spectrum == "file" and not Path(irr.file).is_absolute():
         irr = dataclasses.replace(irr, file=str(base_dir / irr.file))

@@ -1,0 +1,100 @@
+"""S1002 / UIC60 1:40 contact geometry (PHYSICS.md §3): symmetric tread contact, flange jump, 3-D search."""
+import numpy as np
+import pytest
+
+from vehicle_track_fmu.config import ConfigError, models_dir
+from vehicle_track_fmu.contact_geometry import ContactGeometry, ContactTable
+from vehicle_track_fmu.profiles import conical_wheel, read_profile
+
+
+@pytest.fixture(scope="module")
+def geometry():
+    w = read_profile(models_dir() / "profiles" / "MBench_S1002_v3.prw")
+    r = read_profile(models_dir() / "profiles" / "MBench_UIC60_v3.prr")
+    return ContactGeometry(w, r, 0.43, 0.75, 1.435)
+
+
+@pytest.fixture(scope="module")
+def table(geometry):
+    return ContactTable(geometry)
+
+
+def test_simpack_profiles_read_in_metres_and_oriented():
+    w = read_profile(models_dir() / "profiles" / "MBench_S1002_v3.prw")
+    r = read_profile(models_dir() / "profiles" / "MBench_UIC60_v3.prr")
+    assert w.kind == "wheel" and r.kind == "rail"
+    assert w.z.max() == pytest.approx(0.028, abs=2e-4)            # S1002 flange height 28 mm
+    assert w.e[np.argmax(w.z)] > 0                                 # flange towards the track centre
+    assert 0.07 < r.e.max() - r.e.min() < 0.08                    # UIC60 head ~72 mm (+ cant)
+    with pytest.raises(ConfigError, match="rail profile"):
+        read_profile(models_dir() / "profiles" / "MBench_S1002_v3.prw", "rail")
+
+
+def test_malformed_profile_file(tmp_path):
+    p = tmp_path / "x.prr"
+    p.write_text("header.begin\n type = 0\nheader.end\npoint.begin\n1.0 abc\npoint.end\n")
+    with pytest.raises(ConfigError, match="malformed profile point"):
+        read_profile(p)
+
+
+def test_centred_wheelset_contacts_tread_near_tape_circle(table):
+    pts, _ = table.lookup(np.array([0.0]))
+    assert pts.gap[0, 0] == pytest.approx(0.0, abs=1e-9)
+    # expected for new S1002 on UIC60 1:40: tread contact a few mm from the tape circle, on the rail crown,
+    # contact angle close to the 1:40 cant, rolling radius within 0.1 mm of nominal
+    assert -6e-3 < pts.e_wheel[0, 0] < 0
+    assert 0.018 < pts.delta[0, 0] < 0.032
+    assert abs(pts.radius[0, 0] - 0.43) < 1e-4
+    assert pts.gap[0, 1] > 1e-3                                    # flange far from contact
+
+
+def test_left_and_right_are_mirror_images(geometry):
+    """In the side frame both wheels share one geometry: a shift +d on one side is -d on the other."""
+    d = np.array([0.003, -0.003])
+    p = geometry.search(d)
+    assert p.e_wheel[0, 0] != p.e_wheel[1, 0]                     # the two sides see different contacts
+    q = geometry.search(-d)
+    assert q.e_wheel[1, 0] == pytest.approx(p.e_wheel[0, 0])
+
+
+def test_contact_jumps_to_flange_with_outward_shift(table):
+    jump = table.flange_contact_shift()
+    # S1002/UIC60 1:40 at 1435/1360 mm: flange-root contact from ≈ 5 mm, full flange (≈ 70°) by ≈ 7 mm
+    assert 0.004 < jump < 0.007
+    pts, _ = table.lookup(np.array([-0.0075]))
+    assert pts.gap[0, 1] < pts.gap[0, 0]
+    assert np.degrees(pts.delta[0, 1]) == pytest.approx(70, abs=5)
+
+
+def test_search_matches_table_and_sees_perturbation(geometry, table):
+    de = np.linspace(-0.004, 0.004, 9)
+    full = geometry.search(de)
+    tab, _ = table.lookup(de)
+    assert np.allclose(full.gap[:, 0], tab.gap[:, 0], atol=2e-7)
+    assert np.allclose(full.e_wheel[:, 0], tab.e_wheel[:, 0], atol=2e-4)
+    # a uniform upward rail perturbation r lowers the gap by r exactly
+    up = geometry.search(de, rail_perturbation=np.full(geometry.n_rail, 1e-4))
+    assert np.allclose(up.gap[:, 0], full.gap[:, 0] - 1e-4, atol=1e-12)
+    # a narrow bump on the gauge side moves the centred contact onto it (3-D irregularity)
+    s = geometry.rail_grid()
+    bump = 3e-4 * np.exp(-((s - 0.020) ** 2) / (2 * 0.002 ** 2))
+    moved = geometry.search(np.zeros(1), rail_perturbation=bump)
+    assert moved.s_rail[0, 0] == pytest.approx(0.020, abs=2e-3)
+
+
+def test_roll_and_yaw_change_the_contact(geometry):
+    base = geometry.search(np.zeros(1))
+    rolled = geometry.search(np.zeros(1), phi=np.array([2e-3]))
+    assert rolled.gap[0, 0] > base.gap[0, 0]                      # the inner side going down lifts this wheel
+    yawed = geometry.search(np.array([-0.008]), psi=np.array([5e-3]))
+    assert abs(yawed.x_lead[0, 1]) > 1e-3                         # flange contact leads/lags the axle (mm)
+
+
+def test_conical_profile_geometry():
+    w = conical_wheel(1 / 40)
+    r = read_profile(models_dir() / "profiles" / "MBench_UIC60_v3.prr")
+    g = ContactGeometry(w, r, 0.43, 0.75, 1.435)
+    t = ContactTable(g)
+    p, _ = t.lookup(np.array([0.002, -0.002]))
+    # a cone: rolling radius changes by conicity × shift
+    assert (p.radius[1, 0] - p.radius[0, 0]) == pytest.approx(0.004 / 40, rel=0.05)

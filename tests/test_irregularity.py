@@ -1,0 +1,112 @@
+"""Irregularity synthesis, spectra, defects, files and the 3-D cross distribution (PHYSICS.md §6)."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+from scipy.signal import welch
+
+from vehicle_track_fmu.config import ConfigError, Defect, IrregularityParams
+from vehicle_track_fmu.irregularity import (RailIrregularity, UniformCubicSpline, defect_profile, read_measured,
+                                            spectrum, synthesise)
+
+BAND = (2 * np.pi / 120.0, 2 * np.pi / 1.0)
+
+
+@pytest.mark.parametrize("name, component", [("german-low", "vertical"), ("german-high", "alignment"),
+                                             ("german-low", "cross_level"), ("fra-4", "vertical"),
+                                             ("fra-6", "alignment"), ("china-hsr", "vertical"),
+                                             ("china-hsr", "gauge")])
+def test_welch_psd_matches_spectrum_per_decade_and_variance(name, component):
+    S = spectrum(name, component)
+    dx, n = 0.05, 2 ** 19                      # 26 km of track
+    z = synthesise(S, n, dx, BAND, np.random.default_rng(7))
+    f, P = welch(z, fs=1 / dx, nperseg=2 ** 15)
+    om, S_w = 2 * np.pi * f, P / (2 * np.pi)   # one-sided PSD per rad/m
+    inner = (om > BAND[0] * 1.3) & (om < BAND[1] / 1.3)
+    for lo in (BAND[0] * 1.3, BAND[0] * 13):
+        sel = inner & (om >= lo) & (om < lo * 10)
+        err_db = 10 * np.log10(S_w[sel] / S(om[sel]))
+        assert abs(err_db.mean()) < 1.5, (lo, err_db.mean())
+    var_exact = quad(S, *BAND, limit=400, points=[0.1, 0.3, 1.0])[0]
+    assert z.var() == pytest.approx(var_exact, rel=0.05)
+
+
+def test_spectrum_units_china_and_german_magnitudes():
+    # Chinese spectrum: S(f) = A/f^n in mm²/(1/m); at f = 0.1 1/m (10 m), vertical segment 3
+    f = 0.1
+    S_f = 1.9784e-2 / f ** 1.3643
+    assert spectrum("china-hsr", "vertical")(np.array([2 * np.pi * f]))[0] == pytest.approx(S_f * 1e-6 / (2 * np.pi))
+    om = 1.0
+    Sv = 4.032e-7 * 0.8246 ** 2 / ((om ** 2 + 0.0206 ** 2) * (om ** 2 + 0.8246 ** 2))
+    assert spectrum("german-low", "vertical")(np.array([om]))[0] == pytest.approx(Sv)
+
+
+def _params(**kw):
+    return dataclasses.replace(IrregularityParams(), **kw)
+
+
+def test_samples_reproducible_from_seed_and_left_right_composition():
+    a = RailIrregularity(_params(spectrum="german-low", seed=3), 0, 500)
+    b = RailIrregularity(_params(spectrum="german-low", seed=3), 0, 500)
+    c = RailIrregularity(_params(spectrum="german-low", seed=4), 0, 500)
+    assert np.array_equal(a.channels["r_L"], b.channels["r_L"])
+    assert not np.allclose(a.channels["r_L"], c.channels["r_L"])
+    v = RailIrregularity(_params(spectrum="german-low", seed=3, components=("vertical",)), 0, 500)
+    assert np.array_equal(v.channels["r_L"], v.channels["r_R"])          # no cross-level: rails equal
+    assert np.all(v.channels["y_L"] == 0)
+    cl = RailIrregularity(_params(spectrum="german-low", seed=3, components=("cross_level",)), 0, 500)
+    assert np.allclose(cl.channels["r_L"], -cl.channels["r_R"])          # ± z_c/2
+    g = RailIrregularity(_params(spectrum="german-low", seed=3, components=("gauge",)), 0, 500)
+    assert np.allclose(g.channels["y_L"], -g.channels["y_R"])            # gauge widens both ways
+
+
+def test_cosine_pit_and_dipped_joint_shapes():
+    x = np.linspace(0, 2, 2001)
+    pit = defect_profile(x, Defect("cosine-pit", x=0.5, length=0.4, depth=0.002, rail="both"))
+    assert pit.min() == pytest.approx(-0.002, rel=1e-6)
+    assert x[np.argmin(pit)] == pytest.approx(0.7, abs=1e-3)
+    assert pit[x < 0.5].max() == 0 and pit[x > 0.9].max() == 0
+    joint = defect_profile(x, Defect("dipped-joint", x=1.0, length=0.5, depth=0.0025, rail="left"))
+    assert joint.min() == pytest.approx(-0.0025)
+    slope = np.gradient(joint, x)
+    assert np.abs(slope[(x > 0.55) & (x < 0.95)]).mean() == pytest.approx(0.005, rel=1e-3)  # α = d/L
+
+
+def test_spline_derivatives_match_analytic():
+    x = np.arange(0, 50, 0.05)
+    y = np.sin(0.7 * x)
+    sp = UniformCubicSpline(0.0, 0.05, y[:, None])
+    xs = np.linspace(5, 45, 333)
+    v, d1, d2 = sp(xs)
+    assert np.abs(v[:, 0] - np.sin(0.7 * xs)).max() < 1e-6
+    assert np.abs(d1[:, 0] - 0.7 * np.cos(0.7 * xs)).max() < 1e-4
+    assert np.abs(d2[:, 0] + 0.49 * np.sin(0.7 * xs)).max() < 2e-3
+
+
+def test_measured_file_and_bad_files(tmp_path):
+    good = tmp_path / "m.csv"
+    good.write_text("x_m,left_z_m,right_z_m\n0,0,0\n10,0.001,-0.001\n20,0,0\n30,0,0\n")
+    irr = RailIrregularity(_params(spectrum="file", file=str(good)), 0, 30)
+    assert irr.channels["r_L"][np.argmin(abs(irr.x - 10))] == pytest.approx(0.001)
+    bad = tmp_path / "b.csv"
+    bad.write_text("x,left\n0,1\n")
+    with pytest.raises(ConfigError, match="header must contain"):
+        read_measured(str(bad))
+    nan = tmp_path / "n.csv"
+    nan.write_text("x_m,left_z_m,right_z_m\n0,0,0\n1,nan,0\n2,0,0\n3,0,0\n")
+    with pytest.raises(ConfigError, match="non-finite"):
+        read_measured(str(nan))
+    with pytest.raises(ConfigError, match="not found"):
+        read_measured(str(tmp_path / "missing.csv"))
+
+
+def test_cross_distribution_gaussian_and_2d_limit():
+    irr = RailIrregularity(_params(mu=0.005, sigma=0.01), 0, 10)
+    s = np.array([0.005, 0.015, -0.005])
+    w = irr.cross_weight(s)
+    assert w[0] == pytest.approx(1.0) and w[1] == pytest.approx(math.exp(-0.5))
+    assert irr.is_3d
+    flat = RailIrregularity(_params(), 0, 10)
+    assert not flat.is_3d and np.all(flat.cross_weight(s) == 1.0)
