@@ -162,6 +162,7 @@ class VehicleTrackSystem:
         gap = gap - kin.z[:, None] + kin.rail_w[:, None] + dy * kin.rail_phi[:, None]
         arm_signed = Y_SIDE[:, None] * geo.arm
         geo.const = const
+        geo.const_tuple = (const.C11, const.C22, const.C23, const.C33)
         return geo, gap, arm_signed, dy
 
     def hertz_coefficient(self, geo):
@@ -179,10 +180,10 @@ class VehicleTrackSystem:
         xi, eta, spin = creepages(kin, geo.radius, geo.delta, self.R0, arm_signed,
                                   self.V * irr["y_x"] + irr["y_rate_in"], self.V * irr["r_x"] + irr["r_rate_in"],
                                   head_vd, contact_wd)
-        Fxi, Feta, Ms, c_t = self.creep.forces(xi, eta, spin, N, a, b, (c.C11, c.C22, c.C23, c.C33))
+        Fxi, Feta, Ms = self.creep.forces(xi, eta, spin, N, a, b, (c.C11, c.C22, c.C23, c.C33))
         fx, fy, fz = resolve_forces(N, Fxi, Feta, Ms, geo.delta)
         return ContactForces(N=N, Fxi=Fxi, Feta=Feta, Ms=Ms, fx=fx, fy=fy, fz=fz, xi=xi, eta=eta, spin=spin,
-                             a=a, b=b, penetration=np.zeros_like(N), c_t=c_t)
+                             a=a, b=b, penetration=np.zeros_like(N))
 
     IRR_CHUNK = 2000     # internal steps of irregularity evaluated at once (wheel paths are known)
 

@@ -14,12 +14,13 @@ use are the explicit Taylor predictor ``u + Δt v + Δt²/2 a`` at the contact s
 coupling — the stiff Hertz spring between wheel and rail — is therefore explicit, as in Zhai's model,
 and carries its stability limit (Δt of the order of 1e-4 s); the track alone does not.
 
-One exception keeps the creep coupling stable: the lateral creep force acts on the rail as a damper
-of ``f22/V`` ≈ 1.5e5 N s/m on a rail section of a few kg, far beyond what an explicit force can damp
-at 1e-4 s. The rail's share of it is taken implicitly — the damper ``c_t`` along each contact's tangent
-enters the Newmark system as a rank-one update per contact, solved with Woodbury's identity and the
-local columns of K_eff⁻¹ (precomputed per element type, exact to ~1e-5 beyond 4 bays) — and the
-wheel receives the same, corrected creep force (Newton's third law holds exactly).
+One exception keeps the creep coupling stable: the lateral creep force acts on the rail head as a
+damper of f22/V ≈ 1e5–1e6 N s/m on a rail section of a few kg, far beyond what an explicit force can
+damp at 1e-4 s (and, saturated, it chatters at the Nyquist frequency). The rail's share of it is solved
+implicitly: per contact, the rail head velocity along the contact tangent after the step is affine in
+the creep force (local columns of K_eff⁻¹, exact to ~1e-5 beyond 4 bays), so the creep law becomes a
+scalar monotone equation, solved by bracketed regula falsi; the wheel receives the same force (Newton's
+third law holds exactly). The wheel's own creep damping stays explicit (wheelset masses are large).
 """
 from __future__ import annotations
 
@@ -32,7 +33,7 @@ from .coupled_system import VehicleTrackSystem
 from .normal_contact import hertz_force
 from .track import NODE_DOF, GeneralizedAlphaTrack
 from .vehicle import N_DOF
-from .wheel_rail import SIGMA, ContactForces, resolve_forces
+from .wheel_rail import SIGMA, V_MIN, ContactForces, resolve_forces
 
 
 class HertzCoupledModel(VehicleTrackSystem):
@@ -198,45 +199,84 @@ class HertzCoupledModel(VehicleTrackSystem):
             self.timing["track"] += t3 - t2
             self.timing["vehicle"] += t4 - t3
 
+    CREEP_ITERATIONS = 12
+
     def _advance_track(self, f, geo, dy, interp, v_pred, u_i, v_i, a_i):
-        """Generalized-α step of the track under the explicit wheel–rail load, with the rail's share of
-        the creep damper c_t (along each contact's tangent) implicit: a rank-one term per contact zone,
-        solved with Woodbury's identity on the local K_eff⁻¹ columns. Corrects f in place, so that wheel
-        and rail receive equal and opposite forces."""
+        """Generalized-α step of the track; the lateral creep force is solved implicitly with the rail.
+
+        The rail head's velocity along each contact's tangent t after the step is affine in the creep
+        force Fη on it: v_t = v_t* − m Fη, with m = (1 − αf) γΔt c0 · bᵀ K_eff⁻¹ b from the local
+        K_eff⁻¹ columns. Fη = creep law(η(v_t)) is then a scalar, monotone equation per contact, solved
+        by Newton's method; the track solution is corrected locally (no second factorised solve). This
+        is what keeps the stiff creep coupling (f22/V ≈ 1e5–1e6 N s/m on a rail section of a few kg)
+        stable, including in saturation, where any linearisation left explicit chatters. Corrects f in
+        place; wheel and rail receive equal and opposite forces.
+        """
         ga, dt, n, tr = self.newmark, self.dt, self.track.n, self.track
         idx = interp[0]
         B = self._tangent_vectors(geo, dy, interp)                       # (8, 2, 10)
-        c_t = f.c_t
         gdc = ga.gamma * dt * ga.c0
         u_hat = u_i + dt * v_i + dt * dt * (0.5 - ga.beta) * a_i        # Newmark's known parts at the
         v_tilde = v_i + dt * (1 - ga.gamma) * a_i                        # contact DOFs
-        known = np.stack([v_pred, gdc * u_hat - v_tilde], axis=2)        # (8, 10, 2)
-        Bk = B @ known                                                   # (8, 2 zones, 2)
-        Bv_pred = Bk[:, :, 0]
-        # rail force along t: κ − D' Bᵀu_{n+1}, with κ = c_t (v_t,pred − Bᵀṽ + γΔt c0 Bᵀû), D' = γΔt c0 c_t
-        kappa = c_t * (Bk[:, :, 0] + Bk[:, :, 1])
-        Dp = gdc * c_t
+        # load on the rail from everything but the tangential creep force
+        F0 = f.Feta
+        f.Feta = np.zeros_like(F0)
+        f.fx, f.fy, f.fz = resolve_forces(f.N, f.Fxi, f.Feta, f.Ms, geo.delta)
         load = self.rail_forces(f, interp, dy)
-        load += np.bincount(idx.ravel(), weights=(kappa[:, None, :] @ B)[:, 0].ravel(), minlength=n)
-        u1 = ga.solve(ga.rhs(self.u, self.v, self.acc, load))
-        # Woodbury: (K + B D Bᵀ)⁻¹ r = u* − G B (I + D S)⁻¹ D Bᵀ u*, D = (1 − αf) D', S = Bᵀ G B (2×2)
+        u_star = ga.solve(ga.rhs(self.u, self.v, self.acc, load))
         etype = self.rail_index * tr.epb + ((idx[:, 0] % tr.block) % tr.rail_block) // NODE_DOF
-        Bt = B.transpose(0, 2, 1)
-        S = B @ (self.G_cc_stack[etype] @ Bt)                             # (8, 2, 2)
-        D = (1 - ga.af) * Dp
-        y = D * (B @ u1[idx][:, :, None])[:, :, 0]
-        A00, A01 = 1 + D[:, 0] * S[:, 0, 0], D[:, 0] * S[:, 0, 1]
-        A10, A11 = D[:, 1] * S[:, 1, 0], 1 + D[:, 1] * S[:, 1, 1]
-        det = A00 * A11 - A01 * A10
-        beta = np.stack([(A11 * y[:, 0] - A01 * y[:, 1]) / det, (A00 * y[:, 1] - A10 * y[:, 0]) / det], axis=1)
-        corr = (self.G_local_stack[etype] @ (Bt @ beta[:, :, None]))[:, :, 0]   # (8, rows)
+        GBt = self.G_cc_stack[etype] @ B.transpose(0, 2, 1)              # (8, 10, 2)
+        S = np.einsum("wzk,wkz->wz", B, GBt)                             # bᵀ K_eff⁻¹ b per zone
+        mob = (1 - ga.af) * gdc * S                                      # m [m/s per N]
+        vt_star = (B @ (v_tilde + gdc * (u_star[idx] - u_hat))[:, :, None])[:, :, 0]
+        vt_pred = (B @ v_pred[:, :, None])[:, :, 0]
+        V = max(self.V, V_MIN)
+        on = f.N > 0
+        # g(F) = F − Fη_law(η(F)), η(F) = η_pred + (v_t,pred − v_t* + m F)/V, increases with F (g' = 1 +
+        # m·(−∂Fη/∂η)/V ≥ 1) and changes sign within |F| ≤ μN (SHE and FASTSIM are bounded by μN). Newton's method
+        # fails from saturation (the law is flat there, steep in stick), so the root is bracketed and found
+        # by the Illinois variant of regula falsi (Dowell & Jarratt, BIT 11 (1971) 168–174). The linear law
+        # makes g linear: one secant step is exact.
+        eta0 = f.eta + (vt_pred - vt_star) / V
+
+        law = self.creep.lateral_law(f.xi, f.spin, f.N, f.a, f.b, geo.const_tuple)
+        mob_V = mob / V
+
+        def g(F):
+            return F - law(eta0 + mob_V * F)
+
+        if self.creep.law == "kalker-linear":
+            lo, hi = -np.ones_like(F0), np.ones_like(F0)
+            g_lo, g_hi = g(lo), g(hi)
+            Fe = lo - g_lo * (hi - lo) / (g_hi - g_lo)
+        else:
+            bound = self.sc.friction * f.N * (1 + 1e-9) + 1e-6
+            a_, b_ = -bound, bound
+            g_a, g_b = g(a_), g(b_)
+            tol = 1e-9 * bound + 1e-6                      # N
+            for _ in range(self.CREEP_ITERATIONS):
+                den = g_b - g_a
+                c_ = np.where(den != 0, b_ - g_b * (b_ - a_) / np.where(den != 0, den, 1.0), 0.5 * (a_ + b_))
+                g_c = g(c_)
+                same = g_c * g_b > 0                       # root lies between a_ and c_
+                g_a = np.where(same, 0.5 * g_a, g_b)       # Illinois: halve the retained end's value
+                a_ = np.where(same, a_, b_)
+                b_, g_b = c_, g_c
+                if np.all(np.abs(g_b) <= tol):
+                    break
+            Fe = np.where(on, b_, 0.0)
+        eta = eta0 + mob * Fe / V
+        f.Fxi, Fy_law, f.Ms = self.creep.forces(f.xi, eta, f.spin, f.N, f.a, f.b, geo.const_tuple)
+        self.creep_residual = float(np.abs(Fe - Fy_law).max())
+        f.Feta = np.where(on, Fe, 0.0)
+        f.eta = eta
+        # the rail takes −Fη along t: local correction of the solution and of the load vector
+        w = (1 - ga.af) * f.Feta
+        corr = (self.G_local_stack[etype] @ (B.transpose(0, 2, 1) @ w[:, :, None]))[:, :, 0]
         rows = ((idx[:, 0] // tr.block) * tr.block + self.G_row0)[:, None] + self._rows
-        u1 -= np.bincount(rows.ravel(), weights=corr.ravel(), minlength=n)[:n]
-        Bu1 = (B @ u1[idx][:, :, None])[:, :, 0]
-        load -= np.bincount(idx.ravel(), weights=((Dp * Bu1)[:, None, :] @ B)[:, 0].ravel(), minlength=n)
+        u1 = u_star - np.bincount(rows.ravel(), weights=corr.ravel(), minlength=n)[:n]
+        load -= np.bincount(idx.ravel(), weights=(f.Feta[:, None, :] @ B)[:, 0].ravel(), minlength=n)
         v1, a1 = ga.finish(self.u, self.v, self.acc, u1, load)
-        # the wheels receive the same corrected creep force (Newton's third law holds exactly)
-        f.Feta = f.Feta + c_t * ((B @ v1[idx][:, :, None])[:, :, 0] - Bv_pred)
         f.fx, f.fy, f.fz = resolve_forces(f.N, f.Fxi, f.Feta, f.Ms, geo.delta)
         self.u, self.v, self.acc = u1, v1, a1
 

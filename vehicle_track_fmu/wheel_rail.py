@@ -25,8 +25,8 @@ Y_SIDE = np.tile([-1.0, 1.0], 4)           # track-frame side of each wheel (lef
 SIGMA = -Y_SIDE                             # e = σ y points to the track centre
 IS_LEFT = Y_SIDE < 0
 WHEEL_NAMES = [f"ws{j}.{s}" for j in range(1, 5) for s in ("L", "R")]
-V_MIN = 1.0   # m/s, creepage reference speed floor: creepages are undefined at standstill, and a
-#                floor keeps the creep "damping" f22/V explicit-stable for Δt = 1e-4 s
+V_MIN = 5.0   # m/s, creepage reference speed floor: creepages are undefined at standstill, and a
+#                floor keeps the creep "damping" (f11 r² / V on the spin, 84 kg m²) explicit-stable at 1e-4 s
 
 
 @dataclass
@@ -42,27 +42,46 @@ class CreepModel:
         self.coeffs = KalkerCoefficients(self.poisson)
 
     def forces(self, xi, eta, spin, N, a, b, coeffs):
-        """(Fξ, Fη, Ms) on the wheel for every contact, zero where N = 0; and ∂Fη/∂(V η) [N s/m].
-
-        The last is the secant of the creep law (Kalker's f22 scaled by |F|/|F_linear|) divided by V:
-        how the lateral creep force responds to a tangential rail velocity (see hertz_coupling).
-        """
+        """(Fξ, Fη, Ms) on the wheel for every contact, zero where N = 0."""
         G, mu = self.shear_modulus, self.friction
-        Fx_l, Fy_l, Mz_l = kalker_linear(xi, eta, spin, a, b, G, self.coeffs, coeffs)
         if self.law.startswith("fastsim"):
             shape = N.shape
-            Fx, Fy, Mz = fastsim(xi.ravel(), eta.ravel(), spin.ravel(), a.ravel(), b.ravel(), N.ravel(),
-                                 G, mu, self.coeffs, n_x=16, n_y=16, bound=self.law.split("-")[1])
+            Fx, Fy, Mz = fastsim(xi.ravel(), eta.ravel(), spin.ravel(), a.ravel(), b.ravel(), N.ravel(), G, mu,
+                                 self.coeffs, n_x=16, n_y=16, bound=self.law.split("-")[1])
             Fx, Fy, Mz = Fx.reshape(shape), Fy.reshape(shape), Mz.reshape(shape)
-        elif self.law == "kalker-she":
-            Fx, Fy, Mz = shen_hedrick_elkins(Fx_l, Fy_l, Mz_l, N, mu)
         else:
-            Fx, Fy, Mz = Fx_l, Fy_l, Mz_l
+            Fx, Fy, Mz = kalker_linear(xi, eta, spin, a, b, G, self.coeffs, coeffs)
+            if self.law == "kalker-she":
+                Fx, Fy, Mz = shen_hedrick_elkins(Fx, Fy, Mz, N, mu)
         on = N > 0
-        lin = np.hypot(Fx_l, Fy_l)
-        eps = np.where(lin > 0, np.hypot(Fx, Fy) / np.where(lin > 0, lin, 1.0), 1.0)
-        c_t = np.where(on, np.minimum(eps, 1.0) * G * a * b * coeffs[1] / max(self.speed, V_MIN), 0.0)
-        return np.where(on, Fx, 0.0), np.where(on, Fy, 0.0), np.where(on, Mz, 0.0), c_t
+        return np.where(on, Fx, 0.0), np.where(on, Fy, 0.0), np.where(on, Mz, 0.0)
+
+    def lateral_law(self, xi, spin, N, a, b, coeffs):
+        """η ↦ lateral creep force Fη at fixed ξ, spin, N (for the implicit solve; constants hoisted)."""
+        if self.law.startswith("fastsim"):
+            def law(eta):
+                return self.forces(xi, eta, spin, N, a, b, coeffs)[1]
+            return law
+        G, mu = self.shear_modulus, self.friction
+        C11, C22, C23, _ = coeffs
+        c2 = a * b
+        f22 = G * c2 * C22
+        spin_part = G * c2 * np.sqrt(c2) * C23 * spin
+        on = N > 0
+        if self.law == "kalker-linear":
+            def law(eta):
+                return np.where(on, -f22 * eta - spin_part, 0.0)
+            return law
+        Fx2 = (G * c2 * C11 * xi) ** 2
+        inv_limit = 1.0 / np.maximum(mu * N, 1e-12)
+        zero = np.where(on, 1.0, 0.0)
+
+        def law(eta):
+            Fy_l = -f22 * eta - spin_part
+            u = np.sqrt(Fx2 + Fy_l * Fy_l) * inv_limit
+            sec = np.where(u < 3, 1 - u / 3 + u * u / 27, 1.0 / np.maximum(u, 3.0))   # SHE: F'/F
+            return Fy_l * sec * zero
+        return law
 
 
 @dataclass
@@ -87,7 +106,6 @@ class ContactForces:
     xi: np.ndarray; eta: np.ndarray; spin: np.ndarray
     a: np.ndarray; b: np.ndarray
     penetration: np.ndarray
-    c_t: np.ndarray = None            # tangential creep damping ∂Fη/∂v_t, N s/m
 
 
 def creepages(kin: WheelKinematics, radius, delta, R0: float, arm_signed, irr_rate_y, irr_rate_z,
