@@ -25,8 +25,15 @@ class ConfigError(ValueError):
 
 
 def models_dir() -> Path:
-    """The folder holding vehicles/, tracks/, profiles/, scenarios/ (installed with the package)."""
-    return Path(str(resources.files("vehicle_track_fmu.models")))
+    """The folder holding vehicles/, tracks/, profiles/, scenarios/.
+
+    Installed, it is the package data ``vehicle_track_fmu.models`` (the repository's ``models/``); run
+    from a source checkout without installing, it is ``models/`` beside the package.
+    """
+    try:
+        return Path(str(resources.files("vehicle_track_fmu.models")))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parent.parent / "models"
 
 
 def _resolve(kind: str, name_or_path: str, suffix: str, base: Path | None) -> Path:

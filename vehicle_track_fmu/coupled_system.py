@@ -40,6 +40,7 @@ class ExternalInputs:
     irr_z_rate: np.ndarray = field(default_factory=lambda: np.zeros(N_WHEELS))  # m/s
     irr_y_rate: np.ndarray = field(default_factory=lambda: np.zeros(N_WHEELS))  # m/s
     actuator: np.ndarray = field(default_factory=lambda: np.zeros(4))         # N: b1.L, b1.R, b2.L, b2.R
+    t_ref: float = 0.0     # s, time at which irr_z, irr_y were sampled; extrapolated with their rates
 
 
 class VehicleTrackSystem:
@@ -206,7 +207,11 @@ class VehicleTrackSystem:
                 k = 0
             self.irregularity.check_range(self.wheel_x())
             s_r, s_rx, s_rxx, s_y, s_yx = (a[k] for a in self._irr_cache)
-        return {"r": s_r + inp.irr_z, "r_x": s_rx, "r_xx": s_rxx, "y": s_y + inp.irr_y, "y_x": s_yx,
+        # inputs: first-order hold (sample + rate × elapsed time), so that a displacement input changes
+        # continuously inside a communication step — a held (staircase) input would kick the stiff contact
+        tau = self.t - inp.t_ref
+        return {"r": s_r + inp.irr_z + inp.irr_z_rate * tau, "r_x": s_rx, "r_xx": s_rxx,
+                "y": s_y + inp.irr_y + inp.irr_y_rate * tau, "y_x": s_yx,
                 "r_rate_in": inp.irr_z_rate, "y_rate_in": inp.irr_y_rate}
 
     def rail_forces(self, f: ContactForces, interp, dy) -> np.ndarray:

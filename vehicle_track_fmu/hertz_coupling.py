@@ -266,7 +266,7 @@ class HertzCoupledModel(VehicleTrackSystem):
                     break
             Fe = np.where(on, b_, 0.0)
         eta = eta0 + mob * Fe / V
-        f.Fxi, Fy_law, f.Ms = self.creep.forces(f.xi, eta, f.spin, f.N, f.a, f.b, geo.const_tuple)
+        f.Fxi, Fy_law, f.Ms = law.full(eta)
         self.creep_residual = float(np.abs(Fe - Fy_law).max())
         f.Feta = np.where(on, Fe, 0.0)
         f.eta = eta

@@ -3,8 +3,10 @@
 The internal step Δt is the scenario's ``dt`` and independent of the caller's step: ``advance_to(t)``
 takes internal steps up to the internal grid point nearest to t (so any communication step, regular or
 not, works; outputs are those of that grid point, at most Δt/2 away). External inputs are held
-constant over the call; their rates are taken from the change since the previous call (backward
-difference), which is how irregularity supplied by another FMU gets its time derivative.
+sampled at each call (a communication point) and applied as a first-order hold over the call: value
+plus rate × elapsed time, the rate being the backward difference to the previous call. That is how an
+irregularity supplied by another FMU gets its time derivative (FMI binaries of pythonfmu cannot take
+input derivatives), and it keeps a displacement input continuous inside a step.
 """
 from __future__ import annotations
 
@@ -58,15 +60,19 @@ class Simulator:
                 raise ConfigError(f"unknown input '{k}'") from None
             if not math.isfinite(v):
                 raise SimulationError(f"input '{k}' is not finite ({v})")
-            self._inputs[i] = float(v)
+        for k, v in values.items():
+            self._inputs[INPUT_NAMES.index(k)] = float(v)
 
-    def _apply_inputs(self, t_target: float):
-        h = t_target - self._t_inputs_prev
+    def _apply_inputs(self):
+        """Inputs set at the current time t_k hold over [t_k, t_k+1) as first-order holds: the value
+        plus the backward-difference rate (u_k − u_{k−1}) / (t_k − t_{k−1}) times the time elapsed."""
+        t_k = self.time
+        h = t_k - self._t_inputs_prev
         rate = (self._inputs - self._inputs_prev) / h if h > 0 else np.zeros_like(self._inputs)
         n = len(WHEEL_NAMES)
         self.model.inputs = ExternalInputs(irr_z=self._inputs[:n].copy(), irr_y=self._inputs[n:2 * n].copy(),
                                            irr_z_rate=rate[:n], irr_y_rate=rate[n:2 * n],
-                                           actuator=self._inputs[2 * n:].copy())
+                                           actuator=self._inputs[2 * n:].copy(), t_ref=t_k)
 
     def advance_to(self, t: float, inputs: Mapping[str, float] | None = None) -> None:
         """Advance to the internal grid point nearest to t [s] with inputs held over the interval."""
@@ -77,11 +83,13 @@ class Simulator:
         n_target = int(math.floor(t / self.dt + 0.5))
         if n_target < self.model.n_steps:
             raise SimulationError(f"cannot go back in time: at t = {self.time} s, asked for {t} s")
-        self._apply_inputs(t)
+        # every call is a communication point: all inputs are sampled now (unchanged ones again)
+        if self.time > self._t_inputs_prev or self.model.n_steps == 0:
+            self._apply_inputs()
+            self._inputs_prev = self._inputs.copy()
+            self._t_inputs_prev = self.time
         while self.model.n_steps < n_target:
             self.model.step()
-        self._inputs_prev = self._inputs.copy()
-        self._t_inputs_prev = t
         if not np.all(np.isfinite(self.model.q)):
             raise SimulationError(f"the model diverged at t = {self.time:.6f} s (dt = {self.dt} s too large "
                                   f"for the {self.scenario.contact_model} model?)")

@@ -57,30 +57,43 @@ class CreepModel:
         return np.where(on, Fx, 0.0), np.where(on, Fy, 0.0), np.where(on, Mz, 0.0)
 
     def lateral_law(self, xi, spin, N, a, b, coeffs):
-        """η ↦ lateral creep force Fη at fixed ξ, spin, N (for the implicit solve; constants hoisted)."""
+        """η ↦ lateral creep force Fη at fixed ξ, spin and N (constants hoisted for the implicit solve).
+
+        ``law.full(eta)`` returns (Fξ, Fη, Ms) at the final η without recomputing the constants.
+        """
         if self.law.startswith("fastsim"):
             def law(eta):
                 return self.forces(xi, eta, spin, N, a, b, coeffs)[1]
+            law.full = lambda eta: self.forces(xi, eta, spin, N, a, b, coeffs)
             return law
         G, mu = self.shear_modulus, self.friction
-        C11, C22, C23, _ = coeffs
+        C11, C22, C23, C33 = coeffs
         c2 = a * b
-        f22 = G * c2 * C22
-        spin_part = G * c2 * np.sqrt(c2) * C23 * spin
-        on = N > 0
-        if self.law == "kalker-linear":
-            def law(eta):
-                return np.where(on, -f22 * eta - spin_part, 0.0)
-            return law
-        Fx2 = (G * c2 * C11 * xi) ** 2
+        c = np.sqrt(c2)
+        f22, f23 = G * c2 * C22, G * c2 * c * C23
+        spin_part = f23 * spin
+        on = np.where(N > 0, 1.0, 0.0)
+        Fx_l = -G * c2 * C11 * xi * on
+        Mz_spin = -G * c2 * c2 * C33 * spin
+        Fx2 = Fx_l * Fx_l
         inv_limit = 1.0 / np.maximum(mu * N, 1e-12)
-        zero = np.where(on, 1.0, 0.0)
+        she = self.law == "kalker-she"
+
+        def scale(Fy_l):
+            if not she:
+                return on
+            u = np.sqrt(Fx2 + Fy_l * Fy_l) * inv_limit
+            return np.where(u < 3, 1 - u / 3 + u * u / 27, 1.0 / np.maximum(u, 3.0)) * on   # SHE: F'/F
 
         def law(eta):
             Fy_l = -f22 * eta - spin_part
-            u = np.sqrt(Fx2 + Fy_l * Fy_l) * inv_limit
-            sec = np.where(u < 3, 1 - u / 3 + u * u / 27, 1.0 / np.maximum(u, 3.0))   # SHE: F'/F
-            return Fy_l * sec * zero
+            return Fy_l * scale(Fy_l)
+
+        def full(eta):
+            Fy_l = -f22 * eta - spin_part
+            k = scale(Fy_l)
+            return Fx_l * k, Fy_l * k, (f23 * eta + Mz_spin) * k
+        law.full = full
         return law
 
 

@@ -1,0 +1,43 @@
+"""Benchmark: the Hertz reference model on default.toml, 1 s of simulated running at Δt = 1e-4 s.
+
+Prints wall time per simulated second (target ≤ 5 s on one core), the DOF count, the track's frequency
+content and the time per component. Run: python benchmarks/bench_hertz_model.py [--seconds S]
+"""
+import argparse
+import time
+
+from vehicle_track_fmu.config import load_scenario
+from vehicle_track_fmu.hertz_coupling import HertzCoupledModel
+from vehicle_track_fmu.vehicle import N_DOF
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=1.0, help="simulated time [s]")
+    args = ap.parse_args()
+    sc = load_scenario("default", [f"distance_m={args.seconds * 200 / 3.6 + 5}"])
+    t0 = time.perf_counter()
+    model = HertzCoupledModel(sc, profile=True)
+    t_init = time.perf_counter() - t0
+    n = int(round(args.seconds / sc.dt))
+    t0 = time.perf_counter()
+    for _ in range(n):
+        model.step()
+    wall = time.perf_counter() - t0
+    fc = model.track.frequency_content()
+    print(f"scenario default.toml, contact_model hertz, dt = {sc.dt} s, {n} steps")
+    print(f"DOFs: vehicle {N_DOF}, track {model.track.n} ({fc['bays']} bays, window {fc['window_length_m']:.1f} m, "
+          f"rail elements {fc['element_length_m']} m)")
+    print(f"track frequency content: pinned-pinned {fc['pinned_pinned_Hz']:.0f} Hz; 4 elements per wavelength "
+          f"resolve vertical bending to {fc['vertical_bending_resolved_to_Hz']:.0f} Hz, lateral to "
+          f"{fc['lateral_bending_resolved_to_Hz']:.0f} Hz")
+    print(f"set-up: {t_init:.2f} s")
+    print(f"wall time per simulated second: {wall / args.seconds:.2f} s  (target <= 5 s; "
+          f"{wall / n * 1e6:.0f} us per step)")
+    total = sum(model.timing.values())
+    for k, v in sorted(model.timing.items(), key=lambda kv: -kv[1]):
+        print(f"  {k:18s} {v / n * 1e6:7.1f} us/step  {100 * v / total:5.1f} %")
+
+
+if __name__ == "__main__":
+    main()
