@@ -33,6 +33,34 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_build(args) -> int:
+    from .fmu_build import build_fmu
+    path = build_fmu(args.out, fmi=args.fmi)
+    print(f"built {path}")
+    return 0
+
+
+def _cmd_simulate(args) -> int:
+    from .fmu_run import simulate_fmu_file
+    from .results import plot_run, write_csv, write_summary
+
+    t0 = time.perf_counter()
+    result, meta = simulate_fmu_file(args.fmu, start_values=args.set or [], input_csv=args.input,
+                                     stop_time=args.stop_time, step=args.step)
+    wall = time.perf_counter() - t0
+    out = Path(args.out)
+    csv = write_csv(out / "results.csv", result)
+    meta["wall_s"] = wall
+    write_summary(out / "summary.json", result, meta)
+    figs = [] if args.no_plots else plot_run(result, out, f"({Path(args.fmu).name})")
+    print(f"wrote {csv} ({result.size} rows), {out / 'summary.json'}" + (f", {len(figs)} figures" if figs else ""))
+    print(f"simulated {result['time'][-1]:.3f} s through the FMU in {wall:.1f} s wall time")
+    for k in ("ws1.L.Q", "ws1.R.Q", "ws1.L.Y", "ws1.H", "carbody.az"):
+        x = result[k]
+        print(f"  {k:12s} min {x.min():12.5g}  max {x.max():12.5g}")
+    return 0
+
+
 def _cmd_presets(args) -> int:
     root = models_dir()
     for kind in ("vehicles", "tracks", "scenarios", "profiles"):
@@ -61,6 +89,19 @@ def main(argv=None) -> int:
     r.add_argument("--no-progress", action="store_true")
     r.add_argument("--no-plots", action="store_true")
     r.set_defaults(fn=_cmd_run)
+    b = sub.add_parser("build", help="build the FMU (pythonfmu) into a folder")
+    b.add_argument("--fmi", type=int, default=2, choices=[2], help="FMI version (2)")
+    b.add_argument("--out", default="dist", help="output folder (default: dist)")
+    b.set_defaults(fn=_cmd_build)
+    s_ = sub.add_parser("simulate", help="run an FMU with fmpy and write results like 'run'")
+    s_.add_argument("fmu", help="path of the .fmu")
+    s_.add_argument("--set", action="append", metavar="NAME=VALUE", help="FMU start value (parameter or input)")
+    s_.add_argument("--input", default=None, help="CSV of inputs (fmpy convention: 'time' + input names)")
+    s_.add_argument("--stop-time", type=float, default=None, help="simulated time [s] (default: the scenario's run)")
+    s_.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default 1e-3)")
+    s_.add_argument("--out", default="out", help="output folder (default: out)")
+    s_.add_argument("--no-plots", action="store_true")
+    s_.set_defaults(fn=_cmd_simulate)
     sub.add_parser("presets", help="list the shipped vehicles, tracks, scenarios, profiles").set_defaults(
         fn=_cmd_presets)
     sub.add_parser("outputs", help="list the output variables with units").set_defaults(fn=_cmd_outputs)

@@ -11,7 +11,6 @@ import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -27,13 +26,14 @@ class ConfigError(ValueError):
 def models_dir() -> Path:
     """The folder holding vehicles/, tracks/, profiles/, scenarios/.
 
-    Installed, it is the package data ``vehicle_track_fmu.models`` (the repository's ``models/``); run
-    from a source checkout without installing, it is ``models/`` beside the package.
+    Installed (and inside an FMU) it is ``models/`` within the package; in a source checkout it is the
+    repository's ``models/`` beside the package.
     """
-    try:
-        return Path(str(resources.files("vehicle_track_fmu.models")))
-    except ModuleNotFoundError:
-        return Path(__file__).resolve().parent.parent / "models"
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "models", here.parent / "models"):
+        if (candidate / "scenarios").is_dir():
+            return candidate
+    raise ConfigError(f"model data folder not found beside {here}")
 
 
 def _resolve(kind: str, name_or_path: str, suffix: str, base: Path | None) -> Path:

@@ -94,6 +94,17 @@ class Simulator:
             raise SimulationError(f"the model diverged at t = {self.time:.6f} s (dt = {self.dt} s too large "
                                   f"for the {self.scenario.contact_model} model?)")
 
+    def get_state(self) -> dict:
+        """Everything needed to continue bit-identically (model state and input history)."""
+        return {"model": self.model.get_state(), "inputs": self._inputs.copy(),
+                "inputs_prev": self._inputs_prev.copy(), "t_inputs_prev": self._t_inputs_prev}
+
+    def set_state(self, st: dict) -> None:
+        self.model.set_state(st["model"])
+        self._inputs = st["inputs"].copy()
+        self._inputs_prev = st["inputs_prev"].copy()
+        self._t_inputs_prev = st["t_inputs_prev"]
+
     def outputs(self) -> dict[str, float]:
         m = self.model
         last = m.last

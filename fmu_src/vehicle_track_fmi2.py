@@ -1,0 +1,118 @@
+"""FMI 2.0 co-simulation slave of the vehicle–track model: a thin adapter over vehicle_track_fmu.Simulator.
+
+Built by ``vehicle-track-fmu build`` (pythonfmu), which bundles the package and its model data in the
+FMU's resources. No physics here: parameters become scenario overrides, inputs are handed to the
+simulator at each doStep, outputs are read back.
+"""
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import pickle
+import sys
+from pathlib import Path
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+
+def _load_package():
+    """The bundled copy of vehicle_track_fmu, imported under its own unique module name.
+
+    The FMU's resources hold the package as ``vtf_bundle/`` with the name to import it under
+    (``_vtf_<version>_<hash>``): the FMU never runs an installed copy that the host imported first, and
+    its copy never shadows the host's ``import vehicle_track_fmu``; two different builds in one process
+    get two names. At build time (no bundle beside this file) the package is imported normally.
+    """
+    bundle = Path(__file__).resolve().parent / "vtf_bundle"
+    if not (bundle / "BUNDLE_NAME").is_file():
+        import vehicle_track_fmu
+        return vehicle_track_fmu
+    name = (bundle / "BUNDLE_NAME").read_text().strip()
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, bundle / "__init__.py",
+                                                      submodule_search_locations=[str(bundle)])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+_pkg = _load_package()
+_fmu = importlib.import_module(_pkg.__name__ + ".fmu_interface")
+FmuAdapter, FMU_PARAMETERS = _fmu.FmuAdapter, _fmu.FMU_PARAMETERS
+OUTPUTS = importlib.import_module(_pkg.__name__ + ".outputs").OUTPUTS
+INPUT_NAMES = importlib.import_module(_pkg.__name__ + ".simulator").INPUT_NAMES
+
+
+class VehicleTrack(Fmi2Slave):
+    """3-D vehicle–track coupled dynamics (Zhai's model; constraint model to come)."""
+
+    author = "vehicle-track-fmu"
+    description = ("3-D vehicle-track coupled dynamics: 35-DOF vehicle on a ballasted FE track, wheel-rail "
+                   "contact with 3-D irregularities. Inputs: added irregularity per wheel, secondary actuator "
+                   "forces. Outputs: wheel-rail forces, safety indices, accelerations.")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.adapter = FmuAdapter(self.resources)
+        a = self.adapter
+        for p in FMU_PARAMETERS:
+            kind = {"real": Real, "integer": Integer, "string": String}[p.kind]
+            self.register_variable(kind(p.name, causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.fixed, description=p.description,
+                                        getter=(lambda n=p.name: a.get_parameter(n)),
+                                        setter=(lambda v, n=p.name: a.set_parameter(n, v))))
+        for name in INPUT_NAMES:
+            self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                        start=0.0, description=a.input_description(name),
+                                        getter=(lambda n=name: a.get_input(n)),
+                                        setter=(lambda v, n=name: a.set_input(n, v))), nested=False)
+        for o in OUTPUTS:
+            self.register_variable(Real(o.name, causality=Fmi2Causality.output,
+                                        variability=Fmi2Variability.continuous,
+                                        description=f"{o.description} [{o.unit}]",
+                                        getter=(lambda n=o.name: a.get_output(n))), nested=False)
+
+    # ---- FMI life cycle --------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self.adapter.setup_experiment(start_time, stop_time)
+
+    def enter_initialization_mode(self):
+        pass
+
+    def exit_initialization_mode(self):
+        try:
+            self.adapter.initialize()
+        except Exception as exc:
+            self.log(str(exc), Fmi2Status.error)
+            raise
+
+    def do_step(self, current_time, step_size):
+        # pythonfmu maps a Python exception in doStep to a crash of the host (seen: SIGSEGV), and its
+        # only non-ok doStep status is fmi2Discard (return False). Invalid inputs or step sizes are
+        # therefore reported as fmi2Discard with an error-level log message naming the problem; the
+        # model state is untouched, so the instance stays usable (and restorable).
+        try:
+            self.adapter.do_step(current_time, step_size)
+        except Exception as exc:
+            self.log(f"doStep rejected: {exc}", Fmi2Status.error)
+            return False
+        return True
+
+    def terminate(self):
+        pass
+
+    # ---- FMU state: the full internal state, not only the registered variables ----------------
+    def _get_fmu_state(self):
+        return self.adapter.get_state()
+
+    def _set_fmu_state(self, state):
+        self.adapter.set_state(state)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes):
+        return pickle.loads(state)

@@ -1,0 +1,92 @@
+"""The FMI 2.0 FMU: validation, equality with the package, state, bad input — each FMU session in a
+subprocess (tests/fmu_driver.py), so that a crash of the FMU or of the interpreter is a test failure."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+DRIVER = Path(__file__).with_name("fmu_driver.py")
+
+
+@pytest.fixture(scope="module")
+def fmu(tmp_path_factory):
+    from vehicle_track_fmu.fmu_build import build_fmu
+    return build_fmu(tmp_path_factory.mktemp("dist"))
+
+
+def drive(case, fmu_path):
+    p = subprocess.run([sys.executable, str(DRIVER), case, str(fmu_path)], capture_output=True, text=True,
+                       timeout=600)
+    assert p.returncode == 0, f"{case}: exit {p.returncode}\n{p.stdout[-2000:]}\n{p.stderr[-2000:]}"
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def test_fmpy_validate_reports_no_problems(fmu):
+    from fmpy.validation import validate_fmu
+    assert validate_fmu(str(fmu)) == []
+
+
+def test_model_description_has_units_and_initial_unknowns(fmu):
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu))
+    by_name = {v.name: v for v in md.modelVariables}
+    assert by_name["ws1.L.Q"].unit == "N" and by_name["carbody.az"].unit == "m/s2"
+    assert by_name["ws1.L.irr_z"].causality == "input" and by_name["ws1.L.irr_z"].unit == "m"
+    assert by_name["speed_kmh"].causality == "parameter"
+    assert len(md.initialUnknowns) == len(md.outputs) > 100
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    assert not md.coSimulation.canInterpolateInputs
+
+
+def test_fmu_equals_direct_package_run_with_variable_steps(fmu):
+    r = drive("equal_direct", fmu)
+    assert r["max_rel"] <= 1e-9
+
+
+def test_fmpy_simulate_equals_direct_run(fmu):
+    import fmpy
+    from vehicle_track_fmu import load_scenario, simulate
+    res = fmpy.simulate_fmu(str(fmu), stop_time=0.03, output_interval=1e-3, step_size=1e-3)
+    ref = simulate(load_scenario("default", ["distance_m=200"]), stop_time=0.03)
+    for name in ("ws1.L.Q", "ws4.R.Y", "ws2.H", "carbody.az", "rail.L.az_ws1"):
+        assert np.allclose(res[name], ref[name], rtol=1e-9, atol=0.0), name
+
+
+def test_rollback_and_serialized_state_are_exact(fmu):
+    r = drive("rollback", fmu)
+    assert r["rollback_equal"] and r["serialized_equal"]
+
+
+def test_nan_input_rejected_naming_the_variable_and_instance_usable_after_restore(fmu):
+    r = drive("nan_input", fmu)
+    assert "discard" in r["status"]               # pythonfmu's only non-fatal doStep status
+    assert any("ws3.R.irr_z" in m and "not finite" in m for m in r["messages"])
+    assert r["usable"]
+
+
+def test_out_of_range_parameter_fails_initialization_naming_it(fmu):
+    r = drive("bad_param", fmu)
+    assert "ExitInitializationMode failed" in r["status"]
+    assert any("parameter 'speed_kmh'" in m and ">= 0" in m for m in r["messages"])
+
+
+def test_missing_scenario_file_fails_naming_the_path(fmu):
+    r = drive("missing_scenario", fmu)
+    assert "failed" in r["status"]
+    assert any("/nonexistent/where/my_scenario.toml" in m for m in r["messages"])
+
+
+def test_zero_and_negative_communication_steps_rejected(fmu):
+    r = drive("bad_step", fmu)
+    assert all("discard" in v for v in r["status"].values())
+    assert sum("step size must be > 0" in m for m in r["messages"]) == 2
+
+
+def test_several_instances_differ_and_two_cosimulations_exit_cleanly(fmu):
+    r = drive("multi", fmu)
+    a, b = np.array(r["round0"]), np.array(r["round1"])
+    assert np.array_equal(a, b)                              # the same again in a second round
+    assert len({tuple(row) for row in a.tolist()}) == 3      # different parameters, different results

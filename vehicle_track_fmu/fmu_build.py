@@ -1,0 +1,135 @@
+"""Build the FMUs with pythonfmu and post-process what pythonfmu leaves out.
+
+``build_fmu(out_dir)`` stages ``fmu_src/vehicle_track_fmi2.py`` with a copy of this package (including
+the model data) and runs pythonfmu's builder; then it rewrites modelDescription.xml:
+
+* ``<InitialUnknowns>`` for every output (``fmpy validate`` rejects FMI 2 FMUs without them);
+* units (``<UnitDefinitions>`` and ``unit=`` on every Real variable) from the package's output table;
+* ``initial`` / ``start`` attributes as FMILib-based hosts (libcosim) expect them.
+
+The FMU bundles the package (``resources/vtf_bundle``) so that it runs in any host Python that has
+numpy and scipy, imported under a name unique to the build (see the slave's ``_load_package``).
+"""
+from __future__ import annotations
+
+import hashlib
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from .config import models_dir
+from .outputs import OUTPUTS
+
+FMU_SRC = Path(__file__).resolve().parent.parent / "fmu_src"
+SLAVES = {2: "vehicle_track_fmi2.py"}
+
+
+def _slave_source(fmi: int) -> Path:
+    src = FMU_SRC / SLAVES[fmi]
+    if not src.is_file():
+        # installed without the repository: the slaves are shipped as package data
+        src = Path(__file__).resolve().parent / "fmu_slaves" / SLAVES[fmi]
+    if not src.is_file():
+        raise FileNotFoundError(f"FMU slave source {SLAVES[fmi]} not found (looked in {FMU_SRC})")
+    return src
+
+
+def _stage_package(dest: Path) -> Path:
+    """Copy the package and its model data as ``vtf_bundle/`` with a unique import name."""
+    pkg = Path(__file__).resolve().parent
+    target = dest / "vtf_bundle"
+    shutil.copytree(pkg, target, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "models"))
+    shutil.copytree(models_dir(), target / "models", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    digest = hashlib.sha256()
+    for f in sorted(target.rglob("*")):
+        if f.is_file():
+            digest.update(f.relative_to(target).as_posix().encode())
+            digest.update(f.read_bytes())
+    from . import __version__
+    (target / "BUNDLE_NAME").write_text(f"_vtf_{__version__.replace('.', '_')}_{digest.hexdigest()[:10]}\n")
+    return target
+
+
+def build_fmu(out_dir: str | Path = "dist", fmi: int = 2) -> Path:
+    """Build VehicleTrack.fmu into out_dir and post-process its modelDescription; returns the path."""
+    from pythonfmu.builder import FmuBuilder
+
+    if fmi not in SLAVES:
+        raise ValueError(f"FMI version {fmi} is not available (have {sorted(SLAVES)})")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="vtf_build_") as tmp:
+        tmp = Path(tmp)
+        script = tmp / "script" / SLAVES[fmi]
+        script.parent.mkdir()
+        shutil.copy2(_slave_source(fmi), script)
+        pkg = _stage_package(tmp / "stage")
+        fmu = FmuBuilder.build_FMU(script, dest=tmp / "fmu", project_files=[pkg],
+                                   canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        final = out_dir / "VehicleTrack.fmu"
+        _postprocess(Path(fmu), final)
+    return final
+
+
+def _postprocess(src: Path, dest: Path) -> None:
+    with zipfile.ZipFile(src) as z:
+        files = {n: z.read(n) for n in z.namelist()}
+    xml = files["modelDescription.xml"].decode("utf-8")
+    files["modelDescription.xml"] = fix_model_description(xml).encode("utf-8")
+    tmp = dest.with_suffix(".fmu.tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for n, data in files.items():
+            z.writestr(n, data)
+    tmp.replace(dest)
+
+
+_INPUT_UNITS = {"irr_z": "m", "irr_y": "m", "F_act": "N"}
+
+
+def fix_model_description(xml: str) -> str:
+    root = ET.fromstring(xml)
+    units = {o.name: o.unit for o in OUTPUTS}
+    mv = root.find("ModelVariables")
+    used = set()
+    outputs = []
+    for i, sv in enumerate(mv.findall("ScalarVariable"), 1):
+        name = sv.get("name")
+        real = sv.find("Real")
+        if real is not None:
+            unit = units.get(name) or _INPUT_UNITS.get(name.rsplit(".", 1)[-1])
+            if name in ("speed_kmh",):
+                unit = "km/h"
+            elif name in ("dt",):
+                unit = "s"
+            elif name in ("start_x", "irregularity_sigma", "irregularity_mu"):
+                unit = "m"
+            if unit and unit != "1":
+                real.set("unit", unit)
+                used.add(unit)
+        if sv.get("causality") == "output":
+            outputs.append(i)
+            sv.attrib.pop("initial", None)
+            if real is not None:
+                real.attrib.pop("start", None)      # outputs with initial="calculated" carry no start
+            sv.set("initial", "calculated")
+    if used:
+        ud = ET.Element("UnitDefinitions")
+        for u in sorted(used):
+            ET.SubElement(ud, "Unit", name=u)
+        idx = list(root).index(mv)
+        # UnitDefinitions precede TypeDefinitions, LogCategories, DefaultExperiment, ModelVariables
+        before = [c.tag for c in root]
+        pos = min([before.index(t) for t in ("TypeDefinitions", "LogCategories", "DefaultExperiment")
+                   if t in before] + [idx])
+        root.insert(pos, ud)
+    ms = root.find("ModelStructure")
+    for old in ms.findall("InitialUnknowns"):
+        ms.remove(old)
+    if outputs:
+        iu = ET.SubElement(ms, "InitialUnknowns")
+        for i in outputs:
+            ET.SubElement(iu, "Unknown", index=str(i))
+    out = ET.tostring(root, encoding="unicode")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + out

@@ -1,0 +1,163 @@
+"""What the FMU slaves expose, in plain Python (no FMI import): parameters, inputs, outputs, checks.
+
+``fmu_src/`` holds the pythonfmu slaves; they register these variables and forward every FMI call to an
+:class:`FmuAdapter`. Keeping the adapter here lets the package test its FMI semantics without an FMU.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from .config import ConfigError, load_scenario
+from .outputs import OUTPUT_NAMES
+from .simulator import INPUT_NAMES, SimulationError, Simulator
+
+
+@dataclass(frozen=True)
+class FmuParameter:
+    name: str
+    kind: str          # real | integer | string
+    start: object
+    scenario_key: str  # dotted scenario key it overrides ("" = special)
+    description: str
+
+
+FMU_PARAMETERS = (
+    FmuParameter("scenario", "string", "default", "", "scenario preset name or path of a scenario TOML"),
+    FmuParameter("overrides", "string", "", "", "further scenario overrides, 'key=value; key=value'"),
+    FmuParameter("vehicle", "string", "crh", "vehicle", "vehicle preset or file"),
+    FmuParameter("track", "string", "zhai-ballasted", "track", "track preset or file"),
+    FmuParameter("contact_model", "string", "hertz", "contact_model", "hertz | constraint"),
+    FmuParameter("creep_law", "string", "kalker-she", "creep_law",
+                 "kalker-she | kalker-linear | fastsim-parabolic | fastsim-elliptic"),
+    FmuParameter("irregularity_spectrum", "string", "german-low", "irregularity.spectrum",
+                 "none | german-low | german-high | fra-1..6 | china-hsr | file"),
+    FmuParameter("speed_kmh", "real", 200.0, "speed_kmh", "running speed [km/h]"),
+    FmuParameter("dt", "real", 1e-4, "dt", "internal time step [s]"),
+    FmuParameter("start_x", "real", 0.0, "start_x", "start position of the leading wheelset on the track [m]"),
+    FmuParameter("irregularity_seed", "integer", 1, "irregularity.seed", "random seed of the irregularity"),
+    FmuParameter("irregularity_sigma", "real", 0.0, "irregularity.sigma",
+                 "3-D spread of the irregularity across the rail head [m]; 0 = uniform (2-D)"),
+    FmuParameter("irregularity_mu", "real", 0.0, "irregularity.mu", "3-D peak position on the rail head [m]"),
+)
+PARAMETER_NAMES = tuple(p.name for p in FMU_PARAMETERS)
+
+
+class FmuAdapter:
+    """The FMI semantics of the slave: parameters → scenario, checks, stepping, outputs, state."""
+
+    def __init__(self, resources: str | None):
+        self.resources = resources
+        self.params = {p.name: p.start for p in FMU_PARAMETERS}
+        self.set_by_host: set[str] = set()      # a parameter overrides the scenario only when set
+        self.inputs = {n: 0.0 for n in INPUT_NAMES}
+        self.sim: Simulator | None = None
+        self._out = {n: 0.0 for n in OUTPUT_NAMES}
+        self.start_time = 0.0
+        self.stop_time: float | None = None
+        self.time = 0.0
+
+    # ---- variables --------------------------------------------------------------------------
+    def get_parameter(self, name):
+        return self.params[name]
+
+    def set_parameter(self, name, value):
+        if self.sim is not None:
+            raise ValueError(f"parameter '{name}' is fixed after initialization")
+        self.params[name] = value
+        self.set_by_host.add(name)
+
+    @staticmethod
+    def input_description(name: str) -> str:
+        if name.endswith("irr_z"):
+            return f"{name[:5]}: added vertical rail irregularity under the wheel, up + [m]"
+        if name.endswith("irr_y"):
+            return f"{name[:5]}: added lateral rail irregularity under the wheel, right + [m]"
+        return f"{name[:8]}: secondary actuator force between car body and bogie, lifts the car body [N]"
+
+    def get_input(self, name):
+        return self.inputs[name]
+
+    def set_input(self, name, value):
+        self.inputs[name] = float(value)          # checked at the next doStep (error names the variable)
+
+    def get_output(self, name):
+        return self._out[name]
+
+    # ---- life cycle -------------------------------------------------------------------------
+    def scenario_overrides(self) -> list[str]:
+        out = []
+        for p in FMU_PARAMETERS:
+            v = self.params[p.name]
+            if not p.scenario_key or p.name not in self.set_by_host:
+                continue
+            if p.name == "irregularity_sigma" and v == 0:
+                v = "inf"
+            if p.kind == "string" or v == "inf":
+                out.append(f'{p.scenario_key}="{v}"')
+            else:
+                if not math.isfinite(v):
+                    raise ConfigError(f"parameter '{p.name}' must be finite, got {v}")
+                out.append(f"{p.scenario_key}={v!r}")
+        extra = [s.strip() for s in str(self.params["overrides"]).split(";") if s.strip()]
+        return out + extra
+
+    def setup_experiment(self, start_time, stop_time):
+        self.start_time = float(start_time or 0.0)
+        self.stop_time = None if stop_time is None else float(stop_time)
+        self.time = self.start_time
+
+    def initialize(self):
+        name = str(self.params["scenario"])
+        overrides = self.scenario_overrides()
+        try:
+            sc0 = load_scenario(name, overrides)
+        except ConfigError as exc:
+            named = [p.name for p in FMU_PARAMETERS
+                     if p.name in self.set_by_host and p.scenario_key and f"'{p.scenario_key}'" in str(exc)]
+            who = f"parameter '{named[0]}'" if named else f"parameter 'scenario' ({name!r}) or 'overrides'"
+            raise ConfigError(f"{who}: {exc}") from None
+        if self.stop_time is not None and sc0.speed > 0:
+            # the irregularity must cover the whole run
+            need = (self.stop_time - self.start_time) * sc0.speed + 1.0
+            if need > sc0.distance_m:
+                sc0 = load_scenario(name, overrides + [f"distance_m={need!r}"])
+        if self.start_time != 0.0:
+            raise ConfigError(f"start time must be 0 (got {self.start_time}); use the start_x parameter instead")
+        self.sim = Simulator(sc0)
+        self._out = self.sim.outputs()
+
+    def do_step(self, current_time: float, step_size: float):
+        if self.sim is None:
+            raise SimulationError("doStep before initialization")
+        if not (math.isfinite(step_size) and step_size > 0):
+            raise SimulationError(f"communication step size must be > 0 and finite, got {step_size}")
+        if abs(current_time - self.time) > 1e-9 * max(1.0, abs(current_time)):
+            raise SimulationError(f"doStep at t = {current_time} but the FMU is at t = {self.time}")
+        bad = [n for n, v in self.inputs.items() if not math.isfinite(v)]
+        if bad:
+            raise SimulationError(f"input '{bad[0]}' is not finite ({self.inputs[bad[0]]})"
+                                  + (f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""))
+        self.sim.advance_to(current_time + step_size, self.inputs)
+        self.time = current_time + step_size
+        self._out = self.sim.outputs()
+
+    # ---- state ----------------------------------------------------------------------------
+    def get_state(self) -> dict:
+        st = {"params": dict(self.params), "set_by_host": set(self.set_by_host), "inputs": dict(self.inputs),
+              "time": self.time, "out": dict(self._out)}
+        if self.sim is not None:
+            st["sim"] = self.sim.get_state()
+        return st
+
+    def set_state(self, st: dict) -> None:
+        self.params = dict(st["params"])
+        self.set_by_host = set(st["set_by_host"])
+        self.inputs = dict(st["inputs"])
+        self.time = st["time"]
+        self._out = dict(st["out"])
+        if "sim" in st:
+            if self.sim is None:
+                self.initialize()
+            self.sim.set_state(st["sim"])
