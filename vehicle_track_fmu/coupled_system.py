@@ -63,6 +63,9 @@ class VehicleTrackSystem:
                                 scenario.youngs_modulus / (2 * (1 + scenario.poisson)),
                                 scenario.youngs_modulus, scenario.poisson, scenario.speed)
         self.table = ContactTable(self.geometry, constants=self.contact_constants)
+        # rolling radius of the centred wheelset: the reference of the spin Ω = −V / r_roll, so that a
+        # wheelset rolling centred on perfect track has zero longitudinal creepage
+        self.r_roll = float(self.table.lookup(np.zeros(1))[0].radius[0, 0])
         self.V = scenario.speed
         self.dt = scenario.dt
         self.static_load = vp.static_wheel_load
@@ -172,16 +175,20 @@ class VehicleTrackSystem:
             return zhai_coefficient(geo.radius, self.conical)
         return geo.const.G_exact
 
-    def tangential(self, kin, geo, N, arm_signed, irr, dy):
+    def tangential(self, kin, geo, N, arm_signed, irr, dy, with_forces: bool = True):
+        """Creepages, contact ellipse and (unless the strategy solves them itself) creep forces."""
         c = geo.const
         scale = np.cbrt(np.maximum(N, 1.0))
         a, b = c.a_unit * scale, c.b_unit * scale
         head_vd = kin.rail_vd + self.sc.track.head_height * kin.rail_phid
         contact_wd = kin.rail_wd[:, None] + dy * kin.rail_phid[:, None]
-        xi, eta, spin = creepages(kin, geo.radius, geo.delta, self.R0, arm_signed,
+        xi, eta, spin = creepages(kin, geo.radius, geo.delta, self.r_roll, arm_signed,
                                   self.V * irr["y_x"] + irr["y_rate_in"], self.V * irr["r_x"] + irr["r_rate_in"],
                                   head_vd, contact_wd)
-        Fxi, Feta, Ms = self.creep.forces(xi, eta, spin, N, a, b, (c.C11, c.C22, c.C23, c.C33))
+        if with_forces:
+            Fxi, Feta, Ms = self.creep.forces(xi, eta, spin, N, a, b, (c.C11, c.C22, c.C23, c.C33))
+        else:
+            Fxi = Feta = Ms = np.zeros_like(N)
         fx, fy, fz = resolve_forces(N, Fxi, Feta, Ms, geo.delta)
         return ContactForces(N=N, Fxi=Fxi, Feta=Feta, Ms=Ms, fx=fx, fy=fy, fz=fz, xi=xi, eta=eta, spin=spin,
                              a=a, b=b, penetration=np.zeros_like(N))

@@ -87,7 +87,7 @@ class HertzCoupledModel(VehicleTrackSystem):
         G = self.hertz_coefficient(geo)
         pen = np.maximum(-gap, 0.0) * np.cos(geo.delta)        # normal penetration ≈ vertical × cos δ
         N = hertz_force(pen, G)
-        f = self.tangential(kin, geo, N, arm_signed, irr, dy)
+        f = self.tangential(kin, geo, N, arm_signed, irr, dy, with_forces=False)   # creep: _advance_track
         f.penetration = pen
         if self.profile:
             t2 = time.perf_counter()
@@ -200,6 +200,7 @@ class HertzCoupledModel(VehicleTrackSystem):
             self.timing["vehicle"] += t4 - t3
 
     CREEP_ITERATIONS = 12
+    NEWTON_ITERATIONS = 3
 
     def _advance_track(self, f, geo, dy, interp, v_pred, u_i, v_i, a_i):
         """Generalized-α step of the track; the lateral creep force is solved implicitly with the rail.
@@ -219,10 +220,7 @@ class HertzCoupledModel(VehicleTrackSystem):
         u_hat = u_i + dt * v_i + dt * dt * (0.5 - ga.beta) * a_i        # Newmark's known parts at the
         v_tilde = v_i + dt * (1 - ga.gamma) * a_i                        # contact DOFs
         # load on the rail from everything but the tangential creep force
-        F0 = f.Feta
-        f.Feta = np.zeros_like(F0)
-        f.fx, f.fy, f.fz = resolve_forces(f.N, f.Fxi, f.Feta, f.Ms, geo.delta)
-        load = self.rail_forces(f, interp, dy)
+        load = self.rail_forces(f, interp, dy)             # normal forces only: f carries no creep yet
         u_star = ga.solve(ga.rhs(self.u, self.v, self.acc, load))
         etype = self.rail_index * tr.epb + ((idx[:, 0] % tr.block) % tr.rail_block) // NODE_DOF
         GBt = self.G_cc_stack[etype] @ B.transpose(0, 2, 1)              # (8, 10, 2)
@@ -233,10 +231,10 @@ class HertzCoupledModel(VehicleTrackSystem):
         V = max(self.V, V_MIN)
         on = f.N > 0
         # g(F) = F − Fη_law(η(F)), η(F) = η_pred + (v_t,pred − v_t* + m F)/V, increases with F (g' = 1 +
-        # m·(−∂Fη/∂η)/V ≥ 1) and changes sign within |F| ≤ μN (SHE and FASTSIM are bounded by μN). Newton's method
-        # fails from saturation (the law is flat there, steep in stick), so the root is bracketed and found
-        # by the Illinois variant of regula falsi (Dowell & Jarratt, BIT 11 (1971) 168–174). The linear law
-        # makes g linear: one secant step is exact.
+        # m·(−∂Fη/∂η)/V ≥ 1) and changes sign within |F| ≤ μN (SHE and FASTSIM are bounded by μN). Newton
+        # from the explicit force converges in two steps away from saturation (the linear law: one); near
+        # saturation (flat law, steep stick) it can fail, and then the root is bracketed and found by the
+        # Illinois variant of regula falsi (Dowell & Jarratt, BIT 11 (1971) 168–174).
         eta0 = f.eta + (vt_pred - vt_star) / V
 
         law = self.creep.lateral_law(f.xi, f.spin, f.N, f.a, f.b, geo.const_tuple)
@@ -245,15 +243,25 @@ class HertzCoupledModel(VehicleTrackSystem):
         def g(F):
             return F - law(eta0 + mob_V * F)
 
-        if self.creep.law == "kalker-linear":
-            lo, hi = -np.ones_like(F0), np.ones_like(F0)
-            g_lo, g_hi = g(lo), g(hi)
-            Fe = lo - g_lo * (hi - lo) / (g_hi - g_lo)
-        else:
-            bound = self.sc.friction * f.N * (1 + 1e-9) + 1e-6
+        bound = self.sc.friction * f.N * (1 + 1e-9) + 1e-6
+        tol = 1e-7 * bound + 1e-6                          # N (≈ 2 mN at 60 kN)
+        Fe = None
+        if law.with_slope is not None:
+            # Newton from the explicit force: three steps suffice unless a contact is near saturation
+            Fe = law(eta0)
+            for _ in range(self.NEWTON_ITERATIONS):
+                Fy, slope = law.with_slope(eta0 + mob_V * Fe)
+                step = (Fe - Fy) / (1 + mob_V * slope)
+                Fe = Fe - step
+            # quadratic convergence (measured: errors 100 N → 0.07 N → 4e-8 N): once the last step is below
+            # 1e-4 μN the error left is ~1e-6 of that step, far below tol
+            if self.creep.law == "kalker-linear" or np.all(np.abs(step) <= 1e-4 * bound):
+                Fe = np.where(on, Fe, 0.0)
+            else:
+                Fe = None
+        if Fe is None:
             a_, b_ = -bound, bound
             g_a, g_b = g(a_), g(b_)
-            tol = 1e-9 * bound + 1e-6                      # N
             for _ in range(self.CREEP_ITERATIONS):
                 den = g_b - g_a
                 c_ = np.where(den != 0, b_ - g_b * (b_ - a_) / np.where(den != 0, den, 1.0), 0.5 * (a_ + b_))

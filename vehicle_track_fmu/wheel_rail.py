@@ -65,6 +65,7 @@ class CreepModel:
             def law(eta):
                 return self.forces(xi, eta, spin, N, a, b, coeffs)[1]
             law.full = lambda eta: self.forces(xi, eta, spin, N, a, b, coeffs)
+            law.with_slope = None
             return law
         G, mu = self.shear_modulus, self.friction
         C11, C22, C23, C33 = coeffs
@@ -89,11 +90,25 @@ class CreepModel:
             Fy_l = -f22 * eta - spin_part
             return Fy_l * scale(Fy_l)
 
+        def with_slope(eta):
+            """(Fη, −∂Fη/∂η): SHE's directional tangent, (1 − u/3)² along the force, secant across."""
+            Fy_l = -f22 * eta - spin_part
+            if not she:
+                return Fy_l * on, f22 * on
+            F2 = Fx2 + Fy_l * Fy_l
+            u = np.sqrt(F2) * inv_limit
+            low = u < 3
+            sec = np.where(low, 1 - u / 3 + u * u / 27, 1.0 / np.maximum(u, 3.0))
+            tan = np.where(low, (1 - u / 3) ** 2, 0.0)
+            cos2 = np.where(F2 > 0, Fy_l * Fy_l / np.where(F2 > 0, F2, 1.0), 1.0)
+            return Fy_l * sec * on, f22 * (tan * cos2 + sec * (1 - cos2)) * on
+
         def full(eta):
             Fy_l = -f22 * eta - spin_part
             k = scale(Fy_l)
             return Fx_l * k, Fy_l * k, (f23 * eta + Mz_spin) * k
         law.full = full
+        law.with_slope = with_slope
         return law
 
 
