@@ -93,6 +93,7 @@ def case_rollback(path):
     fmu2.exitInitializationMode()
     fmu2.setFMUstate(fmu2.deSerializeFMUstate(blob))
     c, _ = run(fmu2, vr2, t, 10)
+    fmu.freeFMUstate(state)
     for f in (fmu, fmu2):
         f.terminate()
         f.freeInstance()
@@ -115,6 +116,7 @@ def case_nan_input(path):
     fmu.setFMUstate(state)
     fmu.setReal([vr["ws3.R.irr_z"]], [0.0])
     again, _ = run(fmu, vr, t, 5)
+    fmu.freeFMUstate(state)
     fmu.terminate()
     fmu.freeInstance()
     return {"status": status, "messages": MESSAGES[-5:], "usable": again == ref}
