@@ -15,7 +15,7 @@ from vehicle_track_fmu.fmu_build import build_fmu
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=0.5, help="simulated time per run [s]")
+    ap.add_argument("--seconds", type=float, default=1.0, help="simulated time per run [s]")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
