@@ -1,0 +1,40 @@
+"""A non-Python host (a C program compiled here) loads and steps the FMU following the README's recipe."""
+import os
+import shutil
+import site
+import subprocess
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+HOST_SRC = Path(__file__).parent / "c_host" / "fmi2_host.c"
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_c_host_steps_the_fmu_with_ld_preload_and_pythonpath(tmp_path):
+    from fmpy import extract, read_model_description
+    from vehicle_track_fmu.fmu_build import build_fmu
+
+    fmu = build_fmu(tmp_path / "dist")
+    md = read_model_description(str(fmu))
+    unzip = Path(extract(str(fmu), unzipdir=str(tmp_path / "unzipped")))
+    binary = unzip / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    vr = next(v.valueReference for v in md.modelVariables if v.name == "ws1.L.Q")
+    host = tmp_path / "fmi2_host"
+    subprocess.run(["cc", "-O1", "-o", str(host), str(HOST_SRC), "-ldl"], check=True)
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
+    if not libpython.is_file():
+        pytest.skip(f"no shared libpython at {libpython}")
+    env = dict(os.environ, LD_PRELOAD=str(libpython),
+               PYTHONPATH=os.pathsep.join(site.getsitepackages()))
+    p = subprocess.run([str(host), str(binary), md.guid, (unzip / "resources").as_uri(), str(vr), "20", "0.001"],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    rows = [tuple(map(float, line.split())) for line in p.stdout.splitlines()]
+    assert len(rows) == 20 and rows[-1][0] == pytest.approx(0.02)
+    assert all(40e3 < q < 90e3 for _, q in rows)          # wheel loads around the 61.7 kN static load
+    # and without the recipe the binary cannot run (the Python symbols are missing)
+    bare = subprocess.run([str(host), str(binary), md.guid, (unzip / "resources").as_uri(), str(vr), "1", "0.001"],
+                          capture_output=True, text=True, env={"PATH": os.environ.get("PATH", "")}, timeout=120)
+    assert bare.returncode != 0
