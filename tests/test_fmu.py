@@ -29,6 +29,15 @@ def test_fmpy_validate_reports_no_problems(fmu):
     assert validate_fmu(str(fmu)) == []
 
 
+def test_fmutool_check_passes(fmu):
+    import shutil
+    exe = shutil.which("fmutool") or str(Path(sys.executable).with_name("fmutool"))
+    p = subprocess.run([exe, "-input", str(fmu), "-check"], capture_output=True, text=True, timeout=300)
+    out = p.stdout + p.stderr
+    assert p.returncode == 0, out
+    assert "compliant with FMI-2.0" in out and "No semantic error" in out
+
+
 def test_model_description_has_units_and_initial_unknowns(fmu):
     from fmpy import read_model_description
     md = read_model_description(str(fmu))
