@@ -15,7 +15,7 @@ from pathlib import Path
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-def _load_package():
+def _load_package(resources=None):
     """The bundled copy of vehicle_track_fmu, imported under its own unique module name.
 
     The FMU's resources hold the package as ``vtf_bundle/`` with the name to import it under
@@ -23,11 +23,17 @@ def _load_package():
     its copy never shadows the host's ``import vehicle_track_fmu``; two different builds in one process
     get two names. At build time (no bundle beside this file) the package is imported normally.
     """
-    bundle = Path(__file__).resolve().parent / "vtf_bundle"
+    bundle = Path(resources or Path(__file__).resolve().parent) / "vtf_bundle"
     if not (bundle / "BUNDLE_NAME").is_file():
         import vehicle_track_fmu
         return vehicle_track_fmu
     name = (bundle / "BUNDLE_NAME").read_text().strip()
+    cached = sys.modules.get(name)
+    if cached is not None and not Path(cached.__file__).is_file():
+        # an earlier extraction of this FMU, since deleted by its host (fmpy does so after a run):
+        # load this instance's copy instead
+        for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
+            del sys.modules[key]
     if name not in sys.modules:
         spec = importlib.util.spec_from_file_location(name, bundle / "__init__.py",
                                                       submodule_search_locations=[str(bundle)])
@@ -39,7 +45,7 @@ def _load_package():
 
 _pkg = _load_package()
 _fmu = importlib.import_module(_pkg.__name__ + ".fmu_interface")
-FmuAdapter, FMU_PARAMETERS = _fmu.FmuAdapter, _fmu.FMU_PARAMETERS
+FMU_PARAMETERS = _fmu.FMU_PARAMETERS
 OUTPUTS = importlib.import_module(_pkg.__name__ + ".outputs").OUTPUTS
 INPUT_NAMES = importlib.import_module(_pkg.__name__ + ".simulator").INPUT_NAMES
 
@@ -54,7 +60,10 @@ class VehicleTrack(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.adapter = FmuAdapter(self.resources)
+        # the adapter reads the model data of *this* instance's resources (the package module may be a
+        # cached copy from an earlier, since deleted, extraction of the FMU in this process)
+        pkg = _load_package(self.resources)
+        self.adapter = importlib.import_module(pkg.__name__ + ".fmu_interface").FmuAdapter(self.resources)
         a = self.adapter
         for p in FMU_PARAMETERS:
             kind = {"real": Real, "integer": Integer, "string": String}[p.kind]

@@ -5,6 +5,7 @@ interpreter is caught by the test as a failure, not taken down with it.
 """
 import json
 import math
+import os
 import sys
 
 import numpy as np
@@ -122,24 +123,25 @@ def case_nan_input(path):
     return {"status": status, "messages": MESSAGES[-5:], "usable": again == ref}
 
 
-def case_bad_param(path):
-    fmu, vr = open_fmu(path, speed_kmh=-50.0)
+def _init_status(fmu):
     try:
         fmu.exitInitializationMode()
         status = "ok"
     except Exception as exc:
-        status = str(exc)
-    return {"status": status, "messages": MESSAGES[-3:]}
+        status = str(exc)          # fmi2Fatal: no further call is allowed on the instance (FMI 2.0 §2.1.3)
+    else:
+        fmu.freeInstance()
+    return status
+
+
+def case_bad_param(path):
+    fmu, vr = open_fmu(path, speed_kmh=-50.0)
+    return {"status": _init_status(fmu), "messages": MESSAGES[-3:]}
 
 
 def case_missing_scenario(path):
     fmu, vr = open_fmu(path, scenario="/nonexistent/where/my_scenario.toml")
-    try:
-        fmu.exitInitializationMode()
-        status = "ok"
-    except Exception as exc:
-        status = str(exc)
-    return {"status": status, "messages": MESSAGES[-3:]}
+    return {"status": _init_status(fmu), "messages": MESSAGES[-3:]}
 
 
 def case_bad_step(path):
@@ -152,6 +154,8 @@ def case_bad_step(path):
             res[str(h)] = "ok"
         except Exception as exc:
             res[str(h)] = str(exc)
+    fmu.terminate()
+    fmu.freeInstance()
     return {"status": res, "messages": MESSAGES[-3:]}
 
 
@@ -179,3 +183,7 @@ if __name__ == "__main__":
     result = globals()[f"case_{case}"](path)
     print(json.dumps(result))
     sys.stdout.flush()
+    # every instance and state is freed by now. pythonfmu can still abort the interpreter's own
+    # finalisation when several instances lived in the process ("corrupted double-linked list",
+    # pythonfmu issue #228): a controlled exit after flushing, as a master should do (FMI.md)
+    os._exit(0)

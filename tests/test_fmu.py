@@ -99,3 +99,12 @@ def test_several_instances_differ_and_two_cosimulations_exit_cleanly(fmu):
     a, b = np.array(r["round0"]), np.array(r["round1"])
     assert np.array_equal(a, b)                              # the same again in a second round
     assert len({tuple(row) for row in a.tolist()}) == 3      # different parameters, different results
+
+
+def test_the_fmu_runs_again_in_the_same_process(fmu):
+    """fmpy unpacks the FMU afresh per simulation and deletes the folder after: a second run in the
+    same process must not reuse the first run's (deleted) copy of the package and its data."""
+    import fmpy
+    a = fmpy.simulate_fmu(str(fmu), stop_time=0.003, output_interval=1e-3, step_size=1e-3)
+    b = fmpy.simulate_fmu(str(fmu), stop_time=0.003, output_interval=1e-3, step_size=1e-3)
+    assert np.array_equal(a["ws1.L.Q"], b["ws1.L.Q"])

@@ -90,7 +90,7 @@ def main(argv=None) -> int:
     r.add_argument("--no-plots", action="store_true")
     r.set_defaults(fn=_cmd_run)
     b = sub.add_parser("build", help="build the FMU (pythonfmu) into a folder")
-    b.add_argument("--fmi", type=int, default=2, choices=[2], help="FMI version (2)")
+    b.add_argument("--fmi", type=int, default=2, choices=[2, 3], help="FMI version (default 2)")
     b.add_argument("--out", default="dist", help="output folder (default: dist)")
     b.set_defaults(fn=_cmd_build)
     s_ = sub.add_parser("simulate", help="run an FMU with fmpy and write results like 'run'")

@@ -36,17 +36,18 @@ def models_dir() -> Path:
     raise ConfigError(f"model data folder not found beside {here}")
 
 
-def _resolve(kind: str, name_or_path: str, suffix: str, base: Path | None) -> Path:
-    """A preset name (``crh``) from ``models/<kind>/`` or a file path (absolute or relative to base)."""
+def _resolve(kind: str, name_or_path: str, suffix: str, base: Path | None, root: Path | None = None) -> Path:
+    """A preset name (``crh``) from ``<root>/<kind>/`` or a file path (absolute or relative to base)."""
+    root = root or models_dir()
     p = Path(name_or_path)
     candidates = []
     if p.suffix:
         candidates += [p] if p.is_absolute() else ([base / p] if base else []) + [p]
-    candidates.append(models_dir() / kind / f"{name_or_path}{suffix}")
+    candidates.append(root / kind / f"{name_or_path}{suffix}")
     for c in candidates:
         if c.is_file():
             return c
-    known = sorted(f.stem for f in (models_dir() / kind).glob(f"*{suffix}"))
+    known = sorted(f.stem for f in (root / kind).glob(f"*{suffix}"))
     raise ConfigError(f"{kind[:-1]} '{name_or_path}' not found (looked in {[str(c) for c in candidates]}); "
                       f"presets: {known}")
 
@@ -448,14 +449,16 @@ def apply_overrides(data: dict, overrides: Mapping[str, Any] | list[str]) -> dic
     return out
 
 
-def scenario_from_dict(d: Mapping, src: str = "<scenario>", base_dir: Path | None = None) -> Scenario:
+def scenario_from_dict(d: Mapping, src: str = "<scenario>", base_dir: Path | None = None,
+                       models_root: Path | None = None) -> Scenario:
     base_dir = base_dir or Path.cwd()
+    root = models_root
     reject_unknown(src, d, _SCENARIO_KEYS)
-    vpath = _resolve("vehicles", text(src, d, "vehicle", default="crh"), ".toml", base_dir)
-    tpath = _resolve("tracks", text(src, d, "track", default="zhai-ballasted"), ".toml", base_dir)
+    vpath = _resolve("vehicles", text(src, d, "vehicle", default="crh"), ".toml", base_dir, root)
+    tpath = _resolve("tracks", text(src, d, "track", default="zhai-ballasted"), ".toml", base_dir, root)
     wheel_name = text(src, d, "wheel_profile", default="MBench_S1002_v3")
-    wheel = wheel_name if wheel_name.startswith("conical") else _resolve("profiles", wheel_name, ".prw", base_dir)
-    rail = _resolve("profiles", text(src, d, "rail_profile", default="MBench_UIC60_v3"), ".prr", base_dir)
+    wheel = wheel_name if wheel_name.startswith("conical") else _resolve("profiles", wheel_name, ".prw", base_dir, root)
+    rail = _resolve("profiles", text(src, d, "rail_profile", default="MBench_UIC60_v3"), ".prr", base_dir, root)
     dt_default = 1e-4
     contact_model = choice(src, d, "contact_model", CONTACT_MODELS, default="hertz")
     dt = number(src, d, "dt", default=dt_default)
@@ -486,10 +489,14 @@ def scenario_from_dict(d: Mapping, src: str = "<scenario>", base_dir: Path | Non
         irregularity=irr, raw=dict(d))
 
 
-def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | list[str] | None = None) -> Scenario:
-    """Load a scenario file (or preset name from models/scenarios/) and apply dotted overrides."""
-    path = _resolve("scenarios", str(name_or_path), ".toml", Path.cwd())
+def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | list[str] | None = None,
+                  models_root: Path | None = None) -> Scenario:
+    """Load a scenario file (or preset name from models/scenarios/) and apply dotted overrides.
+
+    ``models_root`` replaces the package's model data folder (the FMU passes its own resources).
+    """
+    path = _resolve("scenarios", str(name_or_path), ".toml", Path.cwd(), models_root)
     data = read_toml(path)
     if overrides:
         data = apply_overrides(data, overrides)
-    return scenario_from_dict(data, str(path), path.parent)
+    return scenario_from_dict(data, str(path), path.parent, models_root)

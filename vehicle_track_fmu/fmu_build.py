@@ -23,7 +23,7 @@ from .config import models_dir
 from .outputs import OUTPUTS
 
 FMU_SRC = Path(__file__).resolve().parent.parent / "fmu_src"
-SLAVES = {2: "vehicle_track_fmi2.py"}
+SLAVES = {2: "vehicle_track_fmi2.py", 3: "vehicle_track_fmi3.py"}
 
 
 def _slave_source(fmi: int) -> Path:
@@ -53,11 +53,15 @@ def _stage_package(dest: Path) -> Path:
 
 
 def build_fmu(out_dir: str | Path = "dist", fmi: int = 2) -> Path:
-    """Build VehicleTrack.fmu into out_dir and post-process its modelDescription; returns the path."""
-    from pythonfmu.builder import FmuBuilder
-
+    """Build VehicleTrack.fmu (FMI 2.0 with pythonfmu, or 3.0 with pythonfmu3) into out_dir."""
     if fmi not in SLAVES:
         raise ValueError(f"FMI version {fmi} is not available (have {sorted(SLAVES)})")
+    if fmi == 2:
+        from pythonfmu.builder import FmuBuilder
+        options = dict(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+    else:
+        from pythonfmu3.builder import FmuBuilder
+        options = dict(canGetAndSetFMUState=True, canSerializeFMUState=True)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="vtf_build_") as tmp:
@@ -66,10 +70,12 @@ def build_fmu(out_dir: str | Path = "dist", fmi: int = 2) -> Path:
         script.parent.mkdir()
         shutil.copy2(_slave_source(fmi), script)
         pkg = _stage_package(tmp / "stage")
-        fmu = FmuBuilder.build_FMU(script, dest=tmp / "fmu", project_files=[pkg],
-                                   canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        fmu = FmuBuilder.build_FMU(script, dest=tmp / "fmu", project_files=[pkg], **options)
         final = out_dir / "VehicleTrack.fmu"
-        _postprocess(Path(fmu), final)
+        if fmi == 2:
+            _postprocess(Path(fmu), final)
+        else:
+            shutil.copy2(fmu, final)
     return final
 
 

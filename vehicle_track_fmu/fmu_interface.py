@@ -42,6 +42,7 @@ FMU_PARAMETERS = (
     FmuParameter("irregularity_mu", "real", 0.0, "irregularity.mu", "3-D peak position on the rail head [m]"),
 )
 PARAMETER_NAMES = tuple(p.name for p in FMU_PARAMETERS)
+NO_STOP_TIME_DISTANCE_M = 2000.0
 
 
 class FmuAdapter:
@@ -49,6 +50,9 @@ class FmuAdapter:
 
     def __init__(self, resources: str | None):
         self.resources = resources
+        # model data of this FMU instance's own resources (not of whichever copy of the package runs)
+        bundle_models = Path(resources) / "vtf_bundle" / "models" if resources else None
+        self.models_root = bundle_models if bundle_models is not None and bundle_models.is_dir() else None
         self.params = {p.name: p.start for p in FMU_PARAMETERS}
         self.set_by_host: set[str] = set()      # a parameter overrides the scenario only when set
         self.inputs = {n: 0.0 for n in INPUT_NAMES}
@@ -112,17 +116,18 @@ class FmuAdapter:
         name = str(self.params["scenario"])
         overrides = self.scenario_overrides()
         try:
-            sc0 = load_scenario(name, overrides)
+            sc0 = load_scenario(name, overrides, self.models_root)
         except ConfigError as exc:
             named = [p.name for p in FMU_PARAMETERS
                      if p.name in self.set_by_host and p.scenario_key and f"'{p.scenario_key}'" in str(exc)]
             who = f"parameter '{named[0]}'" if named else f"parameter 'scenario' ({name!r}) or 'overrides'"
             raise ConfigError(f"{who}: {exc}") from None
-        if self.stop_time is not None and sc0.speed > 0:
-            # the irregularity must cover the whole run
-            need = (self.stop_time - self.start_time) * sc0.speed + 1.0
-            if need > sc0.distance_m:
-                sc0 = load_scenario(name, overrides + [f"distance_m={need!r}"])
+        # the irregularity must cover the whole run: up to the stop time, or (no stop time given, as in
+        # FMI 3.0 through pythonfmu3) at least NO_STOP_TIME_DISTANCE_M
+        need = ((self.stop_time - self.start_time) * sc0.speed + 1.0 if self.stop_time is not None
+                else NO_STOP_TIME_DISTANCE_M)
+        if need > sc0.distance_m and sc0.speed > 0:
+            sc0 = load_scenario(name, overrides + [f"distance_m={need!r}"], self.models_root)
         if self.start_time != 0.0:
             raise ConfigError(f"start time must be 0 (got {self.start_time}); use the start_x parameter instead")
         self.sim = Simulator(sc0)

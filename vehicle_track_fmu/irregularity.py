@@ -172,6 +172,7 @@ class UniformCubicSpline:
 _NEIGH = np.arange(-1, 3)
 
 FADE_IN_M = 20.0   # m, length over which random irregularity fades in
+PERIOD_M = 10_000.0  # m, minimum period of the synthesised random irregularity
 
 CHANNELS = ("r_L", "r_R", "y_L", "y_R")
 
@@ -247,19 +248,24 @@ class RailIrregularity:
     def __init__(self, params: IrregularityParams, x_start: float, x_end: float, fade_start: float | None = None):
         self.params = params
         dx = params.sample_spacing
+        i0 = int(math.floor(x_start / dx))                  # grid aligned to multiples of dx
+        x_start = i0 * dx
         n = int(math.ceil((x_end - x_start) / dx)) + 1
-        n += n % 2
         x = x_start + dx * np.arange(n)
         self.x = x
         ch = {c: np.zeros(n) for c in CHANNELS}
         sp = params.spectrum
         if sp not in ("none", "file"):
+            # one periodic sample per seed, independent of the run: the same track for any distance or
+            # start, whether run by the package or through the FMU (period ≥ PERIOD_M, far above 120 m)
+            n_per = 1 << int(math.ceil(math.log2(PERIOD_M / dx)))
             rng = np.random.default_rng(params.seed)
             band = (2 * np.pi / params.wavelength_max, 2 * np.pi / params.wavelength_min)
+            idx = (i0 + np.arange(n)) % n_per
             comp = {}
             for c in ("vertical", "alignment", "cross_level", "gauge"):   # fixed order: reproducible
-                z = synthesise(spectrum(sp, c), n, dx, band, rng)
-                comp[c] = z * params.scale if c in params.components else np.zeros(n)
+                z = synthesise(spectrum(sp, c), n_per, dx, band, rng)
+                comp[c] = z[idx] * params.scale if c in params.components else np.zeros(n)
             ch["r_L"] = comp["vertical"] + comp["cross_level"] / 2
             ch["r_R"] = comp["vertical"] - comp["cross_level"] / 2
             ch["y_L"] = comp["alignment"] - comp["gauge"] / 2

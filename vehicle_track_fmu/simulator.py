@@ -19,7 +19,9 @@ import numpy as np
 
 from .config import ConfigError, Scenario, load_scenario
 from .coupled_system import ExternalInputs
+from .hertz_coupling import HertzCoupledModel
 from .outputs import OUTPUT_NAMES, PER_WHEEL_KEYS
+from .vehicle import dof
 from .wheel_rail import WHEEL_NAMES
 
 INPUT_NAMES = ([f"{w}.irr_z" for w in WHEEL_NAMES] + [f"{w}.irr_y" for w in WHEEL_NAMES]
@@ -32,7 +34,6 @@ class SimulationError(RuntimeError):
 
 def build_model(scenario: Scenario, profile: bool = False):
     if scenario.contact_model == "hertz":
-        from .hertz_coupling import HertzCoupledModel
         return HertzCoupledModel(scenario, profile)
     raise ConfigError(f"{scenario.source}: contact_model '{scenario.contact_model}' is not available yet")
 
@@ -115,7 +116,6 @@ class Simulator:
                 out[f"{w}.{k}"] = float(wheel[k][i])
         for j in range(4):
             out[f"ws{j + 1}.H"] = float(last["H"][j])
-        from .vehicle import dof
         out["carbody.az"] = float(m.qdd[dof("carbody", "z")])
         out["carbody.ay"] = float(m.qdd[dof("carbody", "y")])
         out["rail.L.az_ws1"] = last["rail_az_ws1_L"]

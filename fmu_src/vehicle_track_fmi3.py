@@ -1,0 +1,144 @@
+"""FMI 3.0 co-simulation slave (pythonfmu3): the same adapter as the FMI 2.0 unit, with arrays.
+
+Per-wheel quantities are Float64 arrays of 8 in the order ws1.L, ws1.R, ws2.L, … ws4.R (e.g. ``Q``,
+``irr_z``), per-wheelset ones arrays of 4 (``H``), actuator forces an array of 4 (bogie1.L, bogie1.R,
+bogie2.L, bogie2.R). Array setters are explicit: pythonfmu3 0.3.4's default one calls
+``np.reshape(..., newshape=)``, which numpy 2.4 removed.
+"""
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import pickle
+import sys
+from pathlib import Path
+
+from pythonfmu3 import Dimension, Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Float64, Int32, String, Unit
+
+
+def _load_package(resources=None):
+    """The bundled package under its build-unique name (see vehicle_track_fmi2._load_package)."""
+    bundle = Path(resources or Path(__file__).resolve().parent) / "vtf_bundle"
+    if not (bundle / "BUNDLE_NAME").is_file():
+        import vehicle_track_fmu
+        return vehicle_track_fmu
+    name = (bundle / "BUNDLE_NAME").read_text().strip()
+    cached = sys.modules.get(name)
+    if cached is not None and not Path(cached.__file__).is_file():
+        # an earlier extraction of this FMU, since deleted by its host (fmpy does so after a run):
+        # load this instance's copy instead
+        for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
+            del sys.modules[key]
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, bundle / "__init__.py",
+                                                      submodule_search_locations=[str(bundle)])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+_pkg = _load_package()
+_fmu = importlib.import_module(_pkg.__name__ + ".fmu_interface")
+_out = importlib.import_module(_pkg.__name__ + ".outputs")
+_wr = importlib.import_module(_pkg.__name__ + ".wheel_rail")
+FMU_PARAMETERS = _fmu.FMU_PARAMETERS
+WHEELS = _wr.WHEEL_NAMES
+PER_WHEEL = _out.PER_WHEEL_KEYS
+UNITS = {o.name: o.unit for o in _out.OUTPUTS}
+GLOBAL = [o.name for o in _out.OUTPUTS if not o.name.startswith("ws")]
+ACTUATORS = [f"bogie{b}.{s}.F_act" for b in (1, 2) for s in ("L", "R")]
+
+
+_PARAM_UNITS = {"speed_kmh": "km/h", "dt": "s", "start_x": "m", "irregularity_sigma": "m", "irregularity_mu": "m"}
+
+
+def _unit(u):
+    return None if u in ("", "1") else u
+
+
+class VehicleTrack(Fmi3Slave):
+    """3-D vehicle–track coupled dynamics, FMI 3.0 (arrays per wheel)."""
+
+    author = "vehicle-track-fmu"
+    description = "3-D vehicle-track coupled dynamics (FMI 3.0 co-simulation; per-wheel arrays)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        pkg = _load_package(self.resources)               # a live copy of the package (see fmi2)
+        a = self.adapter = importlib.import_module(pkg.__name__ + ".fmu_interface").FmuAdapter(self.resources)
+        self.time = 0.0
+        used = ({_unit(u) for u in UNITS.values()} | {"m", "N", "s", "km/h"}) - {None}
+        self.register_units([Unit(u) for u in sorted(used)])
+        self.register_variable(Float64("time", causality=Fmi3Causality.independent,
+                                       variability=Fmi3Variability.continuous))
+        for p in FMU_PARAMETERS:
+            kind = {"real": Float64, "integer": Int32, "string": String}[p.kind]
+            extra = {"unit": _PARAM_UNITS[p.name]} if p.name in _PARAM_UNITS else {}
+            self.register_variable(kind(p.name, causality=Fmi3Causality.parameter, variability=Fmi3Variability.fixed,
+                                        start=p.start, description=p.description,
+                                        getter=(lambda n=p.name: a.get_parameter(n)),
+                                        setter=(lambda v, n=p.name: a.set_parameter(n, v)), **extra), nested=False)
+        d8, d4 = [Dimension(start="8")], [Dimension(start="4")]
+        for key, unit in (("irr_z", "m"), ("irr_y", "m")):
+            names = [f"{w}.{key}" for w in WHEELS]
+            self.register_variable(Float64(key, causality=Fmi3Causality.input, variability=Fmi3Variability.continuous,
+                                           start=" ".join(["0"] * 8), dimensions=d8, unit=unit,
+                                           description=a.input_description(names[0]).replace("ws1.L: ", "per wheel: "),
+                                           getter=(lambda ns=names: [a.get_input(n) for n in ns]),
+                                           setter=(lambda v, ns=names: [a.set_input(n, x) for n, x in zip(ns, v)])),
+                                   nested=False)
+        self.register_variable(Float64("F_act", causality=Fmi3Causality.input, variability=Fmi3Variability.continuous,
+                                       start=" ".join(["0"] * 4), dimensions=d4, unit="N",
+                                       description="secondary actuator forces, bogie1.L, bogie1.R, bogie2.L, bogie2.R",
+                                       getter=lambda: [a.get_input(n) for n in ACTUATORS],
+                                       setter=lambda v: [a.set_input(n, x) for n, x in zip(ACTUATORS, v)]),
+                               nested=False)
+        for key in PER_WHEEL:
+            names = [f"{w}.{key}" for w in WHEELS]
+            self.register_variable(Float64(key, causality=Fmi3Causality.output, variability=Fmi3Variability.continuous,
+                                           dimensions=d8, unit=_unit(UNITS[names[0]]),
+                                           description=f"per wheel ws1.L … ws4.R: {key}",
+                                           getter=(lambda ns=names: [a.get_output(n) for n in ns])), nested=False)
+        names_h = [f"ws{j}.H" for j in range(1, 5)]
+        self.register_variable(Float64("H", causality=Fmi3Causality.output, variability=Fmi3Variability.continuous,
+                                       dimensions=d4, unit="N", description="lateral axle force per wheelset, right +",
+                                       getter=lambda: [a.get_output(n) for n in names_h]), nested=False)
+        for name in GLOBAL:
+            self.register_variable(Float64(name, causality=Fmi3Causality.output, variability=Fmi3Variability.continuous,
+                                           unit=_unit(UNITS[name]), getter=(lambda n=name: a.get_output(n))),
+                                   nested=False)
+
+    def setup_experiment(self, start_time):
+        self.adapter.setup_experiment(start_time, None)
+
+    def exit_initialization_mode(self):
+        try:
+            self.adapter.initialize()
+        except Exception as exc:
+            self.log(str(exc), Fmi3Status.error)
+            raise
+
+    def do_step(self, current_time, step_size):
+        try:
+            self.adapter.do_step(current_time, step_size)
+        except Exception as exc:
+            self.log(f"doStep rejected: {exc}", Fmi3Status.error)
+            return False
+        self.time = current_time + step_size
+        return True
+
+    def _get_fmu_state(self):
+        return {"adapter": self.adapter.get_state(), "time": self.time}
+
+    def _set_fmu_state(self, state):
+        self.adapter.set_state(state["adapter"])
+        self.time = state["time"]
+
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes):
+        return pickle.loads(state)
