@@ -37,6 +37,10 @@ def _cmd_build(args) -> int:
     from .fmu_build import build_fmu
     path = build_fmu(args.out, fmi=args.fmi)
     print(f"built {path}")
+    if args.peers:
+        from .fmu_build import PEERS, build_peer
+        for name in PEERS:
+            print(f"built {build_peer(name, args.out)}")
     return 0
 
 
@@ -61,9 +65,22 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_cosim(args) -> int:
+    from .cosim import load_system, run_system
+    from .results import write_csv
+    if args.engine != "fmpy":
+        raise ConfigError(f"engine '{args.engine}' is not available yet (have: fmpy)")
+    system = load_system(args.system)
+    t0 = time.perf_counter()
+    result = run_system(system, Path(args.out) / "fmus")
+    csv = write_csv(Path(args.out) / "results.csv", result)
+    print(f"{system.name}: {result.size} rows, {time.perf_counter() - t0:.1f} s wall; wrote {csv}")
+    return 0
+
+
 def _cmd_presets(args) -> int:
     root = models_dir()
-    for kind in ("vehicles", "tracks", "scenarios", "profiles"):
+    for kind in ("vehicles", "tracks", "scenarios", "profiles", "systems"):
         names = sorted(p.stem if kind != "profiles" else p.name for p in (root / kind).glob("*")
                        if p.is_file() and not p.name.startswith("_"))
         print(f"{kind}: {', '.join(names)}")
@@ -89,9 +106,10 @@ def main(argv=None) -> int:
     r.add_argument("--no-progress", action="store_true")
     r.add_argument("--no-plots", action="store_true")
     r.set_defaults(fn=_cmd_run)
-    b = sub.add_parser("build", help="build the FMU (pythonfmu) into a folder")
+    b = sub.add_parser("build", help="build the FMUs (pythonfmu) into a folder")
     b.add_argument("--fmi", type=int, default=2, choices=[2, 3], help="FMI version (default 2)")
     b.add_argument("--out", default="dist", help="output folder (default: dist)")
+    b.add_argument("--peers", action="store_true", help="also build the peer FMUs (TrackIrregularity)")
     b.set_defaults(fn=_cmd_build)
     s_ = sub.add_parser("simulate", help="run an FMU with fmpy and write results like 'run'")
     s_.add_argument("fmu", help="path of the .fmu")
@@ -102,6 +120,11 @@ def main(argv=None) -> int:
     s_.add_argument("--out", default="out", help="output folder (default: out)")
     s_.add_argument("--no-plots", action="store_true")
     s_.set_defaults(fn=_cmd_simulate)
+    c = sub.add_parser("cosim", help="run a system of FMUs (models/systems/*.toml) with the project's master")
+    c.add_argument("system", help="system TOML")
+    c.add_argument("--engine", default="fmpy", help="fmpy (the project's own master)")
+    c.add_argument("--out", default="out", help="output folder")
+    c.set_defaults(fn=_cmd_cosim)
     sub.add_parser("presets", help="list the shipped vehicles, tracks, scenarios, profiles").set_defaults(
         fn=_cmd_presets)
     sub.add_parser("outputs", help="list the output variables with units").set_defaults(fn=_cmd_outputs)

@@ -43,6 +43,22 @@ class ExternalInputs:
     t_ref: float = 0.0     # s, time at which irr_z, irr_y were sampled; extrapolated with their rates
 
 
+def scenario_irregularity(scenario: Scenario) -> RailIrregularity:
+    """The irregularity a scenario's run covers: from behind the trailing wheelset at the start to
+    beyond the leading one at the end (shared with the TrackIrregularity FMU, so both see one track)."""
+    half_span = scenario.vehicle.bogie_half_spacing + scenario.vehicle.half_wheelbase
+    x_c0 = scenario.start_x - half_span
+    x_lo = x_c0 - half_span - 5.0
+    x_hi = x_c0 + half_span + max(scenario.distance_m, 1.0) + 5.0
+    return RailIrregularity(scenario.irregularity, x_lo, x_hi, fade_start=scenario.start_x)
+
+
+def wheel_offsets(scenario: Scenario) -> np.ndarray:
+    """x of each wheel (8) relative to the leading wheelset [m] (the leading wheelset is at start_x + V t)."""
+    lc, lt = scenario.vehicle.bogie_half_spacing, scenario.vehicle.half_wheelbase
+    return np.repeat(np.array([lc + lt, lc - lt, -lc + lt, -lc - lt]) - (lc + lt), 2)
+
+
 class VehicleTrackSystem:
     """Shared model data and contact evaluation; subclasses implement ``step()``."""
 
@@ -86,9 +102,7 @@ class VehicleTrackSystem:
         self.x_c0 = scenario.start_x - self.half_span
         self.x_c = self.x_c0
         self.x_w0 = math.floor((self.x_c - self.L_window / 2) / self.a) * self.a
-        x_lo = self.x_c0 - self.half_span - 5.0
-        x_hi = self.x_c0 + self.half_span + max(scenario.distance_m, 1.0) + 5.0
-        self.irregularity = RailIrregularity(scenario.irregularity, x_lo, x_hi, fade_start=scenario.start_x)
+        self.irregularity = scenario_irregularity(scenario)
         self.cross_w_grid = self.irregularity.cross_weight(self.geometry.rail_grid())
         self.is_3d = self.irregularity.is_3d
         self.rail_index = np.where(IS_LEFT, 0, 1)

@@ -24,16 +24,38 @@ from .outputs import OUTPUTS
 
 FMU_SRC = Path(__file__).resolve().parent.parent / "fmu_src"
 SLAVES = {2: "vehicle_track_fmi2.py", 3: "vehicle_track_fmi3.py"}
+PEERS = {"TrackIrregularity": "track_irregularity_fmi2.py"}
 
 
-def _slave_source(fmi: int) -> Path:
-    src = FMU_SRC / SLAVES[fmi]
+def _slave_source(fmi_or_file) -> Path:
+    fname = SLAVES[fmi_or_file] if isinstance(fmi_or_file, int) else fmi_or_file
+    src = FMU_SRC / fname
     if not src.is_file():
         # installed without the repository: the slaves are shipped as package data
-        src = Path(__file__).resolve().parent / "fmu_slaves" / SLAVES[fmi]
+        src = Path(__file__).resolve().parent / "fmu_slaves" / fname
     if not src.is_file():
-        raise FileNotFoundError(f"FMU slave source {SLAVES[fmi]} not found (looked in {FMU_SRC})")
+        raise FileNotFoundError(f"FMU slave source {fname} not found (looked in {FMU_SRC})")
     return src
+
+
+def build_peer(name: str, out_dir: str | Path = "dist") -> Path:
+    """Build a peer FMU (FMI 2.0) shipped in fmu_src/, e.g. TrackIrregularity."""
+    from pythonfmu.builder import FmuBuilder
+    if name not in PEERS:
+        raise ValueError(f"unknown peer FMU {name!r} (have {sorted(PEERS)})")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="vtf_build_") as tmp:
+        tmp = Path(tmp)
+        script = tmp / "script" / PEERS[name]
+        script.parent.mkdir()
+        shutil.copy2(_slave_source(PEERS[name]), script)
+        pkg = _stage_package(tmp / "stage")
+        fmu = FmuBuilder.build_FMU(script, dest=tmp / "fmu", project_files=[pkg],
+                                   canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        final = out_dir / f"{name}.fmu"
+        _postprocess(Path(fmu), final)
+    return final
 
 
 def _stage_package(dest: Path) -> Path:

@@ -10,7 +10,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .config import ConfigError, load_scenario
+import numpy as np
+
 from .outputs import OUTPUT_NAMES
+from .wheel_rail import WHEEL_NAMES
 from .simulator import INPUT_NAMES, SimulationError, Simulator
 
 
@@ -56,7 +59,7 @@ class FmuAdapter:
         self.params = {p.name: p.start for p in FMU_PARAMETERS}
         self.set_by_host: set[str] = set()      # a parameter overrides the scenario only when set
         self.inputs = {n: 0.0 for n in INPUT_NAMES}
-        self.sim: Simulator | None = None
+        self.sim = None                           # Simulator once initialised
         self._out = {n: 0.0 for n in OUTPUT_NAMES}
         self.start_time = 0.0
         self.stop_time: float | None = None
@@ -166,3 +169,62 @@ class FmuAdapter:
             if self.sim is None:
                 self.initialize()
             self.sim.set_state(st["sim"])
+
+
+IRREGULARITY_PARAMETERS = tuple(p for p in FMU_PARAMETERS if p.name in (
+    "scenario", "overrides", "vehicle", "irregularity_spectrum", "speed_kmh", "start_x", "irregularity_seed"))
+IRREGULARITY_OUTPUTS = tuple(f"{w}.{k}" for k in ("irr_z", "irr_y") for w in WHEEL_NAMES)
+
+
+class IrregularityAdapter(FmuAdapter):
+    """TrackIrregularity FMU: the scenario's irregularity under each wheel of a vehicle at speed.
+
+    Outputs, at each communication point t, the vertical (up +) and lateral (right +) irregularity at
+    the eight wheels, x = start_x + offset + V t — the same track the vehicle–track FMU's internal source
+    would give (one sample per seed, the same fade-in), so that one can replace the other.
+    """
+
+    def __init__(self, resources):
+        super().__init__(resources)
+        self._out = {n: 0.0 for n in IRREGULARITY_OUTPUTS}
+
+    def initialize(self):
+        name = str(self.params["scenario"])
+        overrides = self.scenario_overrides()
+        try:
+            sc = load_scenario(name, overrides, self.models_root)
+        except ConfigError as exc:
+            raise ConfigError(f"parameter error: {exc}") from None
+        need = ((self.stop_time - self.start_time) * sc.speed + 1.0 if self.stop_time is not None
+                else NO_STOP_TIME_DISTANCE_M)
+        if need > sc.distance_m and sc.speed > 0:
+            sc = load_scenario(name, overrides + [f"distance_m={need!r}"], self.models_root)
+        from .coupled_system import scenario_irregularity, wheel_offsets
+        self.scenario = sc
+        self.irr = scenario_irregularity(sc)
+        self.offsets = wheel_offsets(sc)
+        self.sim = True
+        self._evaluate(0.0)
+
+    def _evaluate(self, t):
+        x = self.scenario.start_x + self.offsets + self.scenario.speed * t
+        s = self.irr.sample(x, np.tile([True, False], 4))
+        for i, w in enumerate(WHEEL_NAMES):
+            self._out[f"{w}.irr_z"] = float(s.r[i])
+            self._out[f"{w}.irr_y"] = float(s.y[i])
+
+    def do_step(self, current_time, step_size):
+        if not self.sim:
+            raise SimulationError("doStep before initialization")
+        if not (math.isfinite(step_size) and step_size > 0):
+            raise SimulationError(f"communication step size must be > 0 and finite, got {step_size}")
+        self.time = current_time + step_size
+        self._evaluate(self.time)
+
+    def get_state(self):
+        return {"time": self.time, "out": dict(self._out), "params": dict(self.params),
+                "set_by_host": set(self.set_by_host)}
+
+    def set_state(self, st):
+        self.time, self._out = st["time"], dict(st["out"])
+        self.params, self.set_by_host = dict(st["params"]), set(st["set_by_host"])

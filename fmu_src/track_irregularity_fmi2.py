@@ -1,0 +1,92 @@
+"""FMI 2.0 TrackIrregularity FMU: per-wheel rail irregularity of a scenario, for a vehicle at speed.
+
+A peer of VehicleTrack.fmu: connect its outputs ``ws{1..4}.{L,R}.irr_z/irr_y`` to the vehicle–track
+FMU's inputs of the same names (with the vehicle's internal irregularity source set to none).
+"""
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import pickle
+import sys
+from pathlib import Path
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+
+
+def _load_package(resources=None):
+    """The bundled package under its build-unique name (see vehicle_track_fmi2._load_package)."""
+    bundle = Path(resources or Path(__file__).resolve().parent) / "vtf_bundle"
+    if not (bundle / "BUNDLE_NAME").is_file():
+        import vehicle_track_fmu
+        return vehicle_track_fmu
+    name = (bundle / "BUNDLE_NAME").read_text().strip()
+    cached = sys.modules.get(name)
+    if cached is not None and not Path(cached.__file__).is_file():
+        for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
+            del sys.modules[key]
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, bundle / "__init__.py",
+                                                      submodule_search_locations=[str(bundle)])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+_fmu = importlib.import_module(_load_package().__name__ + ".fmu_interface")
+
+
+class TrackIrregularity(Fmi2Slave):
+    """Rail irregularity under the eight wheels of a vehicle running at constant speed."""
+
+    author = "vehicle-track-fmu"
+    description = "Per-wheel vertical and lateral rail irregularity (spectrum, defects or file) for a moving vehicle"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        pkg = _load_package(self.resources)
+        a = self.adapter = importlib.import_module(pkg.__name__ + ".fmu_interface").IrregularityAdapter(self.resources)
+        for p in _fmu.IRREGULARITY_PARAMETERS:
+            kind = {"real": Real, "integer": Integer, "string": String}[p.kind]
+            self.register_variable(kind(p.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                                        description=p.description, getter=(lambda n=p.name: a.get_parameter(n)),
+                                        setter=(lambda v, n=p.name: a.set_parameter(n, v))))
+        for name in _fmu.IRREGULARITY_OUTPUTS:
+            what = "vertical, up +" if name.endswith("irr_z") else "lateral, right +"
+            self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                        description=f"{name[:5]}: rail irregularity under the wheel, {what} [m]",
+                                        getter=(lambda n=name: a.get_output(n))), nested=False)
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self.adapter.setup_experiment(start_time, stop_time)
+
+    def exit_initialization_mode(self):
+        try:
+            self.adapter.initialize()
+        except Exception as exc:
+            self.log(str(exc), Fmi2Status.error)
+            raise
+
+    def do_step(self, current_time, step_size):
+        try:
+            self.adapter.do_step(current_time, step_size)
+        except Exception as exc:
+            self.log(f"doStep rejected: {exc}", Fmi2Status.error)
+            return False
+        return True
+
+    def _get_fmu_state(self):
+        return self.adapter.get_state()
+
+    def _set_fmu_state(self, state):
+        self.adapter.set_state(state)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes):
+        return pickle.loads(state)

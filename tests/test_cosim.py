@@ -1,0 +1,72 @@
+"""The project's own co-simulation master: TrackIrregularity.fmu → VehicleTrack.fmu (example system (i))."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from vehicle_track_fmu import Simulator, load_scenario
+from vehicle_track_fmu.config import ConfigError, models_dir
+from vehicle_track_fmu.cosim import load_system, run_system
+
+SYSTEM = models_dir() / "systems" / "irregularity_to_vehicle.toml"
+KEYS = ("ws1.L.Q", "ws2.R.Q", "ws1.L.Y", "carbody.az")
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("fmus")
+
+
+def _standalone(times, overrides=()):
+    sim = Simulator(load_scenario("default", list(overrides)))
+    rows = []
+    for t in times:
+        sim.advance_to(t)
+        o = sim.outputs()
+        rows.append([o[k] for k in KEYS])
+    return np.array(rows)
+
+
+def _compare(res, ref):
+    out = {}
+    for i, k in enumerate(KEYS):
+        d = res[f"vehicle.{k}"][1:] - ref[:, i]
+        out[k] = (np.abs(d).max() / np.ptp(ref[:, i]), np.sqrt(np.mean(d ** 2)) / np.std(ref[:, i]))
+    return out
+
+
+def test_vertical_irregularity_through_the_fmu_chain_reproduces_the_internal_source(cache):
+    ov = 'irregularity.components=["vertical"]'
+    sysm = load_system(SYSTEM)
+    fmus = dict(sysm.fmus)
+    fmus["irregularity"] = {"fmu": "TrackIrregularity", "start": {"scenario": "default", "overrides": ov}}
+    sysm = dataclasses.replace(sysm, stop_time=0.3, fmus=fmus)
+    res = run_system(sysm, cache)
+    err = _compare(res, _standalone(res["time"][1:], [ov]))
+    # coupling error of a 0.2 ms communication step (first-order hold of the irregularity input):
+    # measured 0.6–0.8 % of the force range, 3e-5 of the car body's
+    assert err["ws1.L.Q"][0] < 0.02 and err["ws2.R.Q"][0] < 0.02
+    assert err["carbody.az"][0] < 1e-3
+
+
+def test_full_irregularity_system_agrees_within_the_coupling_error(cache):
+    sysm = dataclasses.replace(load_system(SYSTEM), stop_time=0.3)
+    res = run_system(sysm, cache)
+    err = _compare(res, _standalone(res["time"][1:]))
+    # with alignment the wheelsets' lateral motion is sensitive (contact jumps, the rear bogie's limit
+    # cycle), so local differences grow to kN; the RMS stays within a few % (measured 3 % Q, 6 % Y)
+    assert err["carbody.az"][0] < 1e-3
+    assert err["ws1.L.Q"][1] < 0.10 and err["ws1.L.Y"][1] < 0.15
+
+
+def test_bad_system_files(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text('step = 0\nstop_time = 1\n[fmus.a]\nfmu = "VehicleTrack"\n')
+    with pytest.raises(ConfigError, match="'step' must be > 0"):
+        load_system(p)
+    p.write_text('step = 1e-3\nstop_time = 1\n[fmus.a]\nfmu = "VehicleTrack"\n[[connections]]\nfrom = "b.x"\nto = "a.y"\n')
+    with pytest.raises(ConfigError, match="unknown FMU 'b'"):
+        load_system(p)
+    p.write_text('step = 1e-3\nstop_time = 1\nalgorithm = "newton"\n[fmus.a]\nfmu = "VehicleTrack"\n')
+    with pytest.raises(ConfigError, match="algorithm"):
+        load_system(p)
