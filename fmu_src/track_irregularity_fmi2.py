@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import pickle
 import sys
 from pathlib import Path
 
@@ -36,11 +35,13 @@ def _load_package(resources=None):
 
 
 _fmu = importlib.import_module(_load_package().__name__ + ".fmu_interface")
+AdapterSlave = importlib.import_module(_load_package().__name__ + ".fmu_slave_glue").AdapterSlave
 
 
-class TrackIrregularity(Fmi2Slave):
+class TrackIrregularity(AdapterSlave, Fmi2Slave):
     """Rail irregularity under the eight wheels of a vehicle running at constant speed."""
 
+    ERROR_STATUS = Fmi2Status.error
     author = "vehicle-track-fmu"
     description = "Per-wheel vertical and lateral rail irregularity (spectrum, defects or file) for a moving vehicle"
 
@@ -61,32 +62,3 @@ class TrackIrregularity(Fmi2Slave):
 
     def setup_experiment(self, start_time, stop_time, tolerance):
         self.adapter.setup_experiment(start_time, stop_time)
-
-    def exit_initialization_mode(self):
-        try:
-            self.adapter.initialize()
-        except Exception as exc:
-            self.log(str(exc), Fmi2Status.error)
-            raise
-
-    def do_step(self, current_time, step_size):
-        try:
-            self.adapter.do_step(current_time, step_size)
-        except Exception as exc:
-            self.log(f"doStep rejected: {exc}", Fmi2Status.error)
-            return False
-        return True
-
-    def _get_fmu_state(self):
-        return self.adapter.get_state()
-
-    def _set_fmu_state(self, state):
-        self.adapter.set_state(state)
-
-    @staticmethod
-    def _fmu_state_to_bytes(state) -> bytes:
-        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
-
-    @staticmethod
-    def _fmu_state_from_bytes(state: bytes):
-        return pickle.loads(state)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import pickle
 import sys
 from pathlib import Path
 
@@ -46,13 +45,15 @@ def _load_package(resources=None):
 _pkg = _load_package()
 _fmu = importlib.import_module(_pkg.__name__ + ".fmu_interface")
 FMU_PARAMETERS = _fmu.FMU_PARAMETERS
+AdapterSlave = importlib.import_module(_pkg.__name__ + ".fmu_slave_glue").AdapterSlave
 OUTPUTS = importlib.import_module(_pkg.__name__ + ".outputs").OUTPUTS
 INPUT_NAMES = importlib.import_module(_pkg.__name__ + ".simulator").INPUT_NAMES
 
 
-class VehicleTrack(Fmi2Slave):
+class VehicleTrack(AdapterSlave, Fmi2Slave):
     """3-D vehicle–track coupled dynamics (Zhai's model; constraint model to come)."""
 
+    ERROR_STATUS = Fmi2Status.error
     author = "vehicle-track-fmu"
     description = ("3-D vehicle-track coupled dynamics: 35-DOF vehicle on a ballasted FE track, wheel-rail "
                    "contact with 3-D irregularities. Inputs: added irregularity per wheel, secondary actuator "
@@ -88,40 +89,3 @@ class VehicleTrack(Fmi2Slave):
 
     def enter_initialization_mode(self):
         pass
-
-    def exit_initialization_mode(self):
-        try:
-            self.adapter.initialize()
-        except Exception as exc:
-            self.log(str(exc), Fmi2Status.error)
-            raise
-
-    def do_step(self, current_time, step_size):
-        # pythonfmu maps a Python exception in doStep to a crash of the host (seen: SIGSEGV), and its
-        # only non-ok doStep status is fmi2Discard (return False). Invalid inputs or step sizes are
-        # therefore reported as fmi2Discard with an error-level log message naming the problem; the
-        # model state is untouched, so the instance stays usable (and restorable).
-        try:
-            self.adapter.do_step(current_time, step_size)
-        except Exception as exc:
-            self.log(f"doStep rejected: {exc}", Fmi2Status.error)
-            return False
-        return True
-
-    def terminate(self):
-        pass
-
-    # ---- FMU state: the full internal state, not only the registered variables ----------------
-    def _get_fmu_state(self):
-        return self.adapter.get_state()
-
-    def _set_fmu_state(self, state):
-        self.adapter.set_state(state)
-
-    @staticmethod
-    def _fmu_state_to_bytes(state) -> bytes:
-        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
-
-    @staticmethod
-    def _fmu_state_from_bytes(state: bytes):
-        return pickle.loads(state)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import pickle
 import sys
 from pathlib import Path
 
@@ -43,6 +42,7 @@ _fmu = importlib.import_module(_pkg.__name__ + ".fmu_interface")
 _out = importlib.import_module(_pkg.__name__ + ".outputs")
 _wr = importlib.import_module(_pkg.__name__ + ".wheel_rail")
 FMU_PARAMETERS = _fmu.FMU_PARAMETERS
+AdapterSlave = importlib.import_module(_pkg.__name__ + ".fmu_slave_glue").AdapterSlave
 WHEELS = _wr.WHEEL_NAMES
 PER_WHEEL = _out.PER_WHEEL_KEYS
 UNITS = {o.name: o.unit for o in _out.OUTPUTS}
@@ -57,9 +57,10 @@ def _unit(u):
     return None if u in ("", "1") else u
 
 
-class VehicleTrack(Fmi3Slave):
+class VehicleTrack(AdapterSlave, Fmi3Slave):
     """3-D vehicle–track coupled dynamics, FMI 3.0 (arrays per wheel)."""
 
+    ERROR_STATUS = Fmi3Status.error
     author = "vehicle-track-fmu"
     description = "3-D vehicle-track coupled dynamics (FMI 3.0 co-simulation; per-wheel arrays)"
 
@@ -112,21 +113,8 @@ class VehicleTrack(Fmi3Slave):
     def setup_experiment(self, start_time):
         self.adapter.setup_experiment(start_time, None)
 
-    def exit_initialization_mode(self):
-        try:
-            self.adapter.initialize()
-        except Exception as exc:
-            self.log(str(exc), Fmi3Status.error)
-            raise
-
-    def do_step(self, current_time, step_size):
-        try:
-            self.adapter.do_step(current_time, step_size)
-        except Exception as exc:
-            self.log(f"doStep rejected: {exc}", Fmi3Status.error)
-            return False
-        self.time = current_time + step_size
-        return True
+    def after_step(self, t):
+        self.time = t
 
     def _get_fmu_state(self):
         return {"adapter": self.adapter.get_state(), "time": self.time}
@@ -134,11 +122,3 @@ class VehicleTrack(Fmi3Slave):
     def _set_fmu_state(self, state):
         self.adapter.set_state(state["adapter"])
         self.time = state["time"]
-
-    @staticmethod
-    def _fmu_state_to_bytes(state) -> bytes:
-        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
-
-    @staticmethod
-    def _fmu_state_from_bytes(state: bytes):
-        return pickle.loads(state)

@@ -11,26 +11,31 @@ from .config import ConfigError, load_scenario, models_dir
 
 
 def _cmd_run(args) -> int:
-    from .results import plot_run, write_csv, write_summary
-    from .simulator import SimulationError, simulate
+    from .simulator import simulate
 
     scenario = load_scenario(args.scenario, args.set or [])
     out = Path(args.out)
     t0 = time.perf_counter()
     result = simulate(scenario, stop_time=args.stop_time, progress=not args.no_progress)
     wall = time.perf_counter() - t0
-    csv = write_csv(out / "results.csv", result)
     meta = {"scenario": scenario.source, "overrides": args.set or [], "contact_model": scenario.contact_model,
-            "dt": scenario.dt, "speed_kmh": scenario.speed_kmh, "simulated_s": float(result["time"][-1]),
-            "wall_s": wall}
+            "dt": scenario.dt, "speed_kmh": scenario.speed_kmh, "wall_s": wall}
+    _write_results(result, out, meta, f"({Path(scenario.source).stem})", args.no_plots, "")
+    return 0
+
+
+def _write_results(result, out: Path, meta: dict, title: str, no_plots: bool, how: str) -> None:
+    """results.csv, summary.json, figures, and a short report on stdout (run and simulate)."""
+    from .results import plot_run, write_csv, write_summary
+    csv = write_csv(out / "results.csv", result)
+    meta["simulated_s"] = float(result["time"][-1])
     write_summary(out / "summary.json", result, meta)
-    figs = [] if args.no_plots else plot_run(result, out, f"({Path(scenario.source).stem})")
+    figs = [] if no_plots else plot_run(result, out, title)
     print(f"wrote {csv} ({result.size} rows), {out / 'summary.json'}" + (f", {len(figs)} figures" if figs else ""))
-    print(f"simulated {meta['simulated_s']:.3f} s in {wall:.1f} s wall time")
+    print(f"simulated {meta['simulated_s']:.3f} s{how} in {meta['wall_s']:.1f} s wall time")
     for k in ("ws1.L.Q", "ws1.R.Q", "ws1.L.Y", "ws1.H", "carbody.az"):
         x = result[k]
         print(f"  {k:12s} min {x.min():12.5g}  max {x.max():12.5g}")
-    return 0
 
 
 def _cmd_build(args) -> int:
@@ -46,22 +51,12 @@ def _cmd_build(args) -> int:
 
 def _cmd_simulate(args) -> int:
     from .fmu_run import simulate_fmu_file
-    from .results import plot_run, write_csv, write_summary
 
     t0 = time.perf_counter()
     result, meta = simulate_fmu_file(args.fmu, start_values=args.set or [], input_csv=args.input,
                                      stop_time=args.stop_time, step=args.step)
-    wall = time.perf_counter() - t0
-    out = Path(args.out)
-    csv = write_csv(out / "results.csv", result)
-    meta["wall_s"] = wall
-    write_summary(out / "summary.json", result, meta)
-    figs = [] if args.no_plots else plot_run(result, out, f"({Path(args.fmu).name})")
-    print(f"wrote {csv} ({result.size} rows), {out / 'summary.json'}" + (f", {len(figs)} figures" if figs else ""))
-    print(f"simulated {result['time'][-1]:.3f} s through the FMU in {wall:.1f} s wall time")
-    for k in ("ws1.L.Q", "ws1.R.Q", "ws1.L.Y", "ws1.H", "carbody.az"):
-        x = result[k]
-        print(f"  {k:12s} min {x.min():12.5g}  max {x.max():12.5g}")
+    meta["wall_s"] = time.perf_counter() - t0
+    _write_results(result, Path(args.out), meta, f"({Path(args.fmu).name})", args.no_plots, " through the FMU")
     return 0
 
 

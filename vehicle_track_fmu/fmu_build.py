@@ -40,21 +40,31 @@ def _slave_source(fmi_or_file) -> Path:
 
 def build_peer(name: str, out_dir: str | Path = "dist") -> Path:
     """Build a peer FMU (FMI 2.0) shipped in fmu_src/, e.g. TrackIrregularity."""
-    from pythonfmu.builder import FmuBuilder
     if name not in PEERS:
         raise ValueError(f"unknown peer FMU {name!r} (have {sorted(PEERS)})")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    return _build(PEERS[name], 2, Path(out_dir) / f"{name}.fmu")
+
+
+def _build(slave_file: str, fmi: int, final: Path) -> Path:
+    """Stage the slave with the bundled package, run pythonfmu(3)'s builder, post-process (FMI 2)."""
+    if fmi == 2:
+        from pythonfmu.builder import FmuBuilder
+        options = dict(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+    else:
+        from pythonfmu3.builder import FmuBuilder
+        options = dict(canGetAndSetFMUState=True, canSerializeFMUState=True)
+    final.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="vtf_build_") as tmp:
         tmp = Path(tmp)
-        script = tmp / "script" / PEERS[name]
+        script = tmp / "script" / slave_file
         script.parent.mkdir()
-        shutil.copy2(_slave_source(PEERS[name]), script)
+        shutil.copy2(_slave_source(slave_file), script)
         pkg = _stage_package(tmp / "stage")
-        fmu = FmuBuilder.build_FMU(script, dest=tmp / "fmu", project_files=[pkg],
-                                   canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-        final = out_dir / f"{name}.fmu"
-        _postprocess(Path(fmu), final)
+        fmu = Path(FmuBuilder.build_FMU(script, dest=tmp / "fmu", project_files=[pkg], **options))
+        if fmi == 2:
+            _postprocess(fmu, final)
+        else:
+            shutil.copy2(fmu, final)
     return final
 
 
@@ -78,27 +88,7 @@ def build_fmu(out_dir: str | Path = "dist", fmi: int = 2) -> Path:
     """Build VehicleTrack.fmu (FMI 2.0 with pythonfmu, or 3.0 with pythonfmu3) into out_dir."""
     if fmi not in SLAVES:
         raise ValueError(f"FMI version {fmi} is not available (have {sorted(SLAVES)})")
-    if fmi == 2:
-        from pythonfmu.builder import FmuBuilder
-        options = dict(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-    else:
-        from pythonfmu3.builder import FmuBuilder
-        options = dict(canGetAndSetFMUState=True, canSerializeFMUState=True)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="vtf_build_") as tmp:
-        tmp = Path(tmp)
-        script = tmp / "script" / SLAVES[fmi]
-        script.parent.mkdir()
-        shutil.copy2(_slave_source(fmi), script)
-        pkg = _stage_package(tmp / "stage")
-        fmu = FmuBuilder.build_FMU(script, dest=tmp / "fmu", project_files=[pkg], **options)
-        final = out_dir / "VehicleTrack.fmu"
-        if fmi == 2:
-            _postprocess(Path(fmu), final)
-        else:
-            shutil.copy2(fmu, final)
-    return final
+    return _build(SLAVES[fmi], fmi, Path(out_dir) / "VehicleTrack.fmu")
 
 
 def _postprocess(src: Path, dest: Path) -> None:
