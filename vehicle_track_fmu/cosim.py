@@ -34,7 +34,7 @@ import numpy as np
 
 from .config import ConfigError, read_toml
 
-PROJECT_FMUS = ("VehicleTrack", "TrackIrregularity")
+PROJECT_FMUS = ("VehicleTrack", "TrackIrregularity", "SkyhookSuspension")
 
 
 @dataclass

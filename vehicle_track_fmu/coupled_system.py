@@ -96,6 +96,11 @@ class VehicleTrackSystem:
         self.wheel_dofs = self.ws_dofs.reshape(4, 5)[WHEELSET_OF_WHEEL]
         # secondary actuator force maps (relative vertical displacement car body − bogie)
         self.act_map = np.stack([self.vehicle.secondary_jacobian(b, s) for b in (1, 2) for s in (-1.0, 1.0)])
+        # vertical displacement of the car body at the four secondary suspension points (for skyhook)
+        sec = self.vehicle.p.secondary
+        self.carbody_sec_map = np.stack([
+            self.vehicle.carbody_point_jacobian(self.vehicle.x_body[f"bogie{b}"], s * sec.lateral_half_spacing,
+                                                -sec.height)[2] for b in (1, 2) for s in (-1.0, 1.0)])
         # track window and irregularity range
         self.a = tp.sleeper_spacing
         self.L_window = self.track.n_bays * self.a
@@ -129,6 +134,10 @@ class VehicleTrackSystem:
             self.x_w0 += self.a
             shifted = True
         return shifted
+
+    def carbody_secondary_velocity(self) -> np.ndarray:
+        """Car body vertical velocity at the secondary points b1L, b1R, b2L, b2R [m/s, down +]."""
+        return self.carbody_sec_map @ self.qd
 
     def wheel_x(self) -> np.ndarray:
         return self.x_c + self.x_wheel_rel

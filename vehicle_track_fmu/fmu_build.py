@@ -24,7 +24,7 @@ from .outputs import OUTPUTS
 
 FMU_SRC = Path(__file__).resolve().parent.parent / "fmu_src"
 SLAVES = {2: "vehicle_track_fmi2.py", 3: "vehicle_track_fmi3.py"}
-PEERS = {"TrackIrregularity": "track_irregularity_fmi2.py"}
+PEERS = {"TrackIrregularity": "track_irregularity_fmi2.py", "SkyhookSuspension": "skyhook_suspension_fmi2.py"}
 
 
 def _slave_source(fmi_or_file) -> Path:
@@ -103,7 +103,8 @@ def _postprocess(src: Path, dest: Path) -> None:
     tmp.replace(dest)
 
 
-_INPUT_UNITS = {"irr_z": "m", "irr_y": "m", "F_act": "N"}
+_INPUT_UNITS = {"irr_z": "m", "irr_y": "m", "F_act": "N", "b1L": "m/s", "b1R": "m/s", "b2L": "m/s", "b2R": "m/s",
+                "c_sky": "N.s/m", "force_limit": "N"}
 
 
 def fix_model_description(xml: str) -> str:

@@ -228,3 +228,70 @@ class IrregularityAdapter(FmuAdapter):
     def set_state(self, st):
         self.time, self._out = st["time"], dict(st["out"])
         self.params, self.set_by_host = dict(st["params"]), set(st["set_by_host"])
+
+
+SKYHOOK_INPUTS = tuple(f"carbody.vz_sec.{t}" for t in ("b1L", "b1R", "b2L", "b2R"))
+SKYHOOK_OUTPUTS = tuple(f"bogie{b}.{s}.F_act" for b in (1, 2) for s in ("L", "R"))
+
+
+class SkyhookAdapter:
+    """SkyhookSuspension FMU: active secondary suspension, F = c_sky · v (Karnopp et al., 1974).
+
+    Input: the car body's vertical velocity at each secondary point (down +); output: the actuator force
+    between car body and bogie there, positive lifting the car body — a damper to the "sky" that opposes
+    the car body's absolute vertical velocity. Saturated at ``force_limit``.
+    """
+
+    PARAMETERS = (("c_sky", 3.0e4, "skyhook damping per bogie side [N s/m]"),
+                  ("force_limit", 1.0e4, "actuator force limit [N]"))
+
+    def __init__(self, resources=None):
+        self.params = {n: v for n, v, _ in self.PARAMETERS}
+        self.inputs = {n: 0.0 for n in SKYHOOK_INPUTS}
+        self._out = {n: 0.0 for n in SKYHOOK_OUTPUTS}
+        self.time = 0.0
+
+    def get_parameter(self, name):
+        return self.params[name]
+
+    def set_parameter(self, name, value):
+        self.params[name] = float(value)
+
+    def get_input(self, name):
+        return self.inputs[name]
+
+    def set_input(self, name, value):
+        self.inputs[name] = float(value)
+
+    def get_output(self, name):
+        return self._out[name]
+
+    def setup_experiment(self, start_time, stop_time):
+        self.time = float(start_time or 0.0)
+
+    def initialize(self):
+        for n, v in self.params.items():
+            if not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"parameter '{n}' must be finite and >= 0, got {v}")
+        self._update()
+
+    def _update(self):
+        c, lim = self.params["c_sky"], self.params["force_limit"]
+        for i, o in zip(SKYHOOK_INPUTS, SKYHOOK_OUTPUTS):
+            self._out[o] = float(np.clip(c * self.inputs[i], -lim, lim))
+
+    def do_step(self, current_time, step_size):
+        if not (math.isfinite(step_size) and step_size > 0):
+            raise SimulationError(f"communication step size must be > 0 and finite, got {step_size}")
+        bad = [n for n, v in self.inputs.items() if not math.isfinite(v)]
+        if bad:
+            raise SimulationError(f"input '{bad[0]}' is not finite ({self.inputs[bad[0]]})")
+        self.time = current_time + step_size
+        self._update()
+
+    def get_state(self):
+        return {"params": dict(self.params), "inputs": dict(self.inputs), "out": dict(self._out), "time": self.time}
+
+    def set_state(self, st):
+        self.params, self.inputs, self._out, self.time = (dict(st["params"]), dict(st["inputs"]), dict(st["out"]),
+                                                          st["time"])

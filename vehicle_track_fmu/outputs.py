@@ -44,6 +44,10 @@ _PER_WHEEL = (
 _GLOBAL = (
     ("carbody.az", "m/s2", "car body vertical acceleration at its centre of gravity, down +"),
     ("carbody.ay", "m/s2", "car body lateral acceleration at its centre of gravity, right +"),
+    ("carbody.vz_sec.b1L", "m/s", "car body vertical velocity at the secondary suspension, bogie 1 left, down +"),
+    ("carbody.vz_sec.b1R", "m/s", "car body vertical velocity at the secondary suspension, bogie 1 right, down +"),
+    ("carbody.vz_sec.b2L", "m/s", "car body vertical velocity at the secondary suspension, bogie 2 left, down +"),
+    ("carbody.vz_sec.b2R", "m/s", "car body vertical velocity at the secondary suspension, bogie 2 right, down +"),
     ("rail.L.az_ws1", "m/s2", "left rail vertical acceleration under wheelset 1, down +"),
     ("rail.L.ay_ws1", "m/s2", "left rail lateral acceleration under wheelset 1, right +"),
     ("rail.L.w_ws1", "m", "left rail vertical displacement under wheelset 1, down +"),

@@ -118,6 +118,9 @@ class Simulator:
             out[f"ws{j + 1}.H"] = float(last["H"][j])
         out["carbody.az"] = float(m.qdd[dof("carbody", "z")])
         out["carbody.ay"] = float(m.qdd[dof("carbody", "y")])
+        vz = m.carbody_secondary_velocity()
+        for i, tag in enumerate(("b1L", "b1R", "b2L", "b2R")):
+            out[f"carbody.vz_sec.{tag}"] = float(vz[i])
         out["rail.L.az_ws1"] = last["rail_az_ws1_L"]
         out["rail.L.ay_ws1"] = last["rail_ay_ws1_L"]
         out["rail.L.w_ws1"] = last["rail_w_ws1_L"]

@@ -1,0 +1,67 @@
+"""FMI 2.0 SkyhookSuspension FMU: active secondary suspension for the vehicle–track FMU.
+
+Inputs ``carbody.vz_sec.{b1L,b1R,b2L,b2R}`` (car body vertical velocity at the secondary points), outputs
+``bogie{1,2}.{L,R}.F_act`` (actuator forces) — the names of the vehicle–track FMU's outputs and inputs.
+"""
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+from pathlib import Path
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.enums import Fmi2Status
+
+
+def _load_package(resources=None):
+    """The bundled package under its build-unique name (see vehicle_track_fmi2._load_package)."""
+    bundle = Path(resources or Path(__file__).resolve().parent) / "vtf_bundle"
+    if not (bundle / "BUNDLE_NAME").is_file():
+        import vehicle_track_fmu
+        return vehicle_track_fmu
+    name = (bundle / "BUNDLE_NAME").read_text().strip()
+    cached = sys.modules.get(name)
+    if cached is not None and not Path(cached.__file__).is_file():
+        for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
+            del sys.modules[key]
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, bundle / "__init__.py",
+                                                      submodule_search_locations=[str(bundle)])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+_fmu = importlib.import_module(_load_package().__name__ + ".fmu_interface")
+AdapterSlave = importlib.import_module(_load_package().__name__ + ".fmu_slave_glue").AdapterSlave
+
+
+class SkyhookSuspension(AdapterSlave, Fmi2Slave):
+    """Skyhook damping of the car body's vertical motion by secondary actuators."""
+
+    ERROR_STATUS = Fmi2Status.error
+    author = "vehicle-track-fmu"
+    description = "Active secondary suspension (skyhook): F_act = c_sky * v_carbody, saturated"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        pkg = _load_package(self.resources)
+        a = self.adapter = importlib.import_module(pkg.__name__ + ".fmu_interface").SkyhookAdapter(self.resources)
+        for name, start, desc in a.PARAMETERS:
+            self.register_variable(Real(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                                        description=desc, getter=(lambda n=name: a.get_parameter(n)),
+                                        setter=(lambda v, n=name: a.set_parameter(n, v))))
+        for name in _fmu.SKYHOOK_INPUTS:
+            self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                        start=0.0, description=f"{name}: car body vertical velocity, down + [m/s]",
+                                        getter=(lambda n=name: a.get_input(n)),
+                                        setter=(lambda v, n=name: a.set_input(n, v))), nested=False)
+        for name in _fmu.SKYHOOK_OUTPUTS:
+            self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                        description=f"{name}: actuator force, lifts the car body [N]",
+                                        getter=(lambda n=name: a.get_output(n))), nested=False)
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self.adapter.setup_experiment(start_time, stop_time)
