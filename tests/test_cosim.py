@@ -86,3 +86,39 @@ def test_skyhook_system_lowers_car_body_vertical_acceleration(cache):
         if c > 0:
             assert 0 < np.abs(res["skyhook.bogie1.L.F_act"]).max() <= 1.0e4
     assert rms[3.0e4] < 0.85 * rms[0.0]
+
+
+def test_libcosim_engine_gives_the_same_results_as_the_own_master(cache):
+    pytest.importorskip("libcosimpy")
+    from vehicle_track_fmu.cosim import run_system_libcosim
+    sysm = dataclasses.replace(load_system(SYSTEM), stop_time=0.1)
+    a = run_system_libcosim(sysm, cache)
+    b = run_system(sysm, cache)
+    assert np.isnan(a["vehicle.ws1.L.Q"][0])            # libcosim's observer has nothing before step 1
+    for k in ("vehicle.ws1.L.Q", "vehicle.ws4.R.Y", "vehicle.carbody.az", "irregularity.ws2.R.irr_z"):
+        # both engines exchange values between steps (Jacobi): identical to round-off
+        assert np.allclose(a[k][1:], b[k][1:], rtol=1e-9, atol=1e-12), k
+
+
+def test_ssp_export_runs_on_libcosim_with_the_same_results(cache, tmp_path):
+    pytest.importorskip("libcosimpy")
+    import zipfile
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+    from vehicle_track_fmu.cosim import export_ssp
+    sysm = dataclasses.replace(load_system(SYSTEM), stop_time=0.02)
+    ssp = export_ssp(sysm, tmp_path / "system.ssp", cache)
+    names = zipfile.ZipFile(ssp).namelist()
+    assert "SystemStructure.ssd" in names and "resources/vehicle.fmu" in names
+    ex = CosimExecution.from_ssp_file(str(ssp), step_size=round(sysm.step * 1e9))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    idx = ex.slave_index_from_instance_name("vehicle")
+    vr = next(v.reference for v in ex.slave_variables(idx) if v.name.decode() == "ws1.L.Q")
+    q = []
+    for _ in range(int(round(sysm.stop_time / sysm.step))):
+        assert ex.step()
+        q.append(obs.last_real_values(idx, [vr])[0])
+    ref = run_system(sysm, cache)["vehicle.ws1.L.Q"][1:]
+    # identical only if the SSP's parameter bindings (the vehicle's internal source off) were applied
+    assert np.allclose(q, ref, rtol=1e-9, atol=0)

@@ -61,13 +61,17 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_cosim(args) -> int:
-    from .cosim import load_system, run_system
+    from .cosim import load_system, run_system, run_system_libcosim
     from .results import write_csv
-    if args.engine != "fmpy":
-        raise ConfigError(f"engine '{args.engine}' is not available yet (have: fmpy)")
+    engines = {"fmpy": run_system, "libcosim": run_system_libcosim}
+    if args.engine not in engines:
+        raise ConfigError(f"engine '{args.engine}' is not available (have: {sorted(engines)})")
     system = load_system(args.system)
+    if args.export_ssp:
+        from .cosim import export_ssp
+        print(f"wrote {export_ssp(system, args.export_ssp, Path(args.out) / 'fmus')}")
     t0 = time.perf_counter()
-    result = run_system(system, Path(args.out) / "fmus")
+    result = engines[args.engine](system, Path(args.out) / "fmus")
     csv = write_csv(Path(args.out) / "results.csv", result)
     print(f"{system.name}: {result.size} rows, {time.perf_counter() - t0:.1f} s wall; wrote {csv}")
     return 0
@@ -117,8 +121,9 @@ def main(argv=None) -> int:
     s_.set_defaults(fn=_cmd_simulate)
     c = sub.add_parser("cosim", help="run a system of FMUs (models/systems/*.toml) with the project's master")
     c.add_argument("system", help="system TOML")
-    c.add_argument("--engine", default="fmpy", help="fmpy (the project's own master)")
+    c.add_argument("--engine", default="fmpy", help="fmpy (the project's own master) or libcosim")
     c.add_argument("--out", default="out", help="output folder")
+    c.add_argument("--export-ssp", default=None, metavar="FILE.ssp", help="also write the system as SSP 1.0")
     c.set_defaults(fn=_cmd_cosim)
     sub.add_parser("presets", help="list the shipped vehicles, tracks, scenarios, profiles").set_defaults(
         fn=_cmd_presets)

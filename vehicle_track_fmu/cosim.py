@@ -17,6 +17,10 @@ A system file (TOML, ``models/systems/``):
     to = "vehicle.*"                # ... to the input of the same name of 'vehicle'
     # or one variable: from = "irregularity.ws1.L.irr_z", to = "vehicle.ws1.L.irr_z"
 
+Engines: ``run_system`` is the project's own master (below); ``run_system_libcosim`` runs the same
+system on libcosim (Open Simulation Platform, via libcosimpy; its fixed-step algorithm exchanges values
+between steps, i.e. Jacobi).
+
 Fixed communication step. Jacobi: every FMU's inputs are the outputs at the start of the step (one step
 of delay per connection), which is what the vehicle–track FMU expects (an input set before doStep(t) is
 the sample at t). Gauss–Seidel: FMUs step in the order of the connection graph (upstream first), each
@@ -236,3 +240,148 @@ def run_system(system: System | str | Path, cache_dir: str | Path | None = None)
             u.close()
         if tmp is not None:
             tmp.cleanup()
+
+
+def run_system_libcosim(system: System | str | Path, cache_dir: str | Path | None = None) -> np.ndarray:
+    """The same system on libcosim (libcosimpy); returns the same structured array as run_system."""
+    from fmpy import read_model_description
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.WARNING)
+
+    if not isinstance(system, System):
+        system = load_system(system)
+    base = Path(system.source).parent
+    tmp = None
+    if cache_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="vtf_cosim_")
+        cache_dir = tmp.name
+    cache = Path(cache_dir)
+    cache.mkdir(parents=True, exist_ok=True)
+    try:
+        ns = 1e9
+        ex = CosimExecution.from_step_size(step_size=round(system.step * ns))
+        info, index = {}, {}
+        for n, f in system.fmus.items():
+            path = _resolve_fmu(f["fmu"], base, cache)
+            md = read_model_description(str(path))
+            idx = ex.add_local_slave(CosimLocalSlave(fmu_path=str(path), instance_name=n))
+            index[n] = idx
+            vr = {v.name: v.valueReference for v in md.modelVariables}
+            types = {v.name: v.type for v in md.modelVariables}
+            outs = [v.name for v in md.modelVariables if v.causality == "output"]
+            ins = [v.name for v in md.modelVariables if v.causality == "input"]
+            info[n] = (vr, outs, ins)
+            for k, v in (f.get("start") or {}).items():
+                if k not in vr:
+                    raise ConfigError(f"FMU '{n}' has no variable '{k}'")
+                setter = {"Real": ex.real_initial_value, "Integer": ex.integer_initial_value,
+                          "Boolean": ex.boolean_initial_value}.get(types[k], ex.string_initial_value)
+                value = float(v) if types[k] == "Real" else int(v) if types[k] == "Integer" else v
+                setter(index[n], vr[k], value)
+
+        class _Meta:        # what _expand needs of a unit
+            def __init__(self, outs, ins):
+                self.outputs, self.inputs = outs, ins
+
+        conns = _expand(system, {n: _Meta(info[n][1], info[n][2]) for n in info})
+        for c in conns:
+            ex.connect_real_variables(index[c.src], info[c.src][0][c.src_var], index[c.dst], info[c.dst][0][c.dst_var])
+        obs = CosimObserver.create_last_value()
+        ex.add_observer(obs)
+        n_steps = int(math.floor(system.stop_time / system.step + 1e-9))
+        cols = [("time", float)] + [(f"{n}.{o}", float) for n in info for o in info[n][1]]
+        res = np.zeros(n_steps + 1, dtype=cols)
+        # libcosim's last-value observer has nothing before the first step: row 0 (t = 0) is NaN
+        for name in res.dtype.names[1:]:
+            res[name][0] = np.nan
+        for k in range(1, n_steps + 1):
+            if not ex.step():
+                raise RuntimeError(f"libcosim failed at step {k}")
+            res["time"][k] = k * system.step
+            for n, (vr, outs, _) in info.items():
+                vals = obs.last_real_values(index[n], [vr[o] for o in outs])
+                for o, v in zip(outs, vals):
+                    res[f"{n}.{o}"][k] = v
+        return res
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+
+
+_SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+_SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+_SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+
+
+def export_ssp(system: System | str | Path, ssp_path: str | Path, cache_dir: str | Path | None = None) -> Path:
+    """Write the system as an SSP 1.0 archive (SystemStructure.ssd + the FMUs in resources/).
+
+    Start values become ParameterBindings with inline ParameterValues; connections are listed one by one
+    (wildcards expanded). This is what OMSimulator and other SSP tools open, and libcosim runs.
+    """
+    import zipfile
+    from xml.etree import ElementTree as ET
+    from fmpy import read_model_description
+
+    if not isinstance(system, System):
+        system = load_system(system)
+    base = Path(system.source).parent
+    with tempfile.TemporaryDirectory(prefix="vtf_ssp_") as tmp:
+        cache = Path(cache_dir) if cache_dir else Path(tmp)
+        paths, metas = {}, {}
+        for n, f in system.fmus.items():
+            paths[n] = _resolve_fmu(f["fmu"], base, cache)
+            md = read_model_description(str(paths[n]))
+            metas[n] = md
+
+        class _Meta:
+            def __init__(self, md):
+                self.outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+                self.inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+
+        conns = _expand(system, {n: _Meta(md) for n, md in metas.items()})
+        ET.register_namespace("ssd", _SSD)
+        ET.register_namespace("ssc", _SSC)
+        ET.register_namespace("ssv", _SSV)
+        root = ET.Element(f"{{{_SSD}}}SystemStructureDescription", version="1.0", name=system.name)
+        sys_el = ET.SubElement(root, f"{{{_SSD}}}System", name="root")
+        elements = ET.SubElement(sys_el, f"{{{_SSD}}}Elements")
+        used = {(c.src, c.src_var) for c in conns} | {(c.dst, c.dst_var) for c in conns}
+        for n, md in metas.items():
+            comp = ET.SubElement(elements, f"{{{_SSD}}}Component", name=n, type="application/x-fmu-sharedlibrary",
+                                 source=f"resources/{n}.fmu")
+            cons = ET.SubElement(comp, f"{{{_SSD}}}Connectors")
+            for v in md.modelVariables:
+                if (n, v.name) in used:
+                    c = ET.SubElement(cons, f"{{{_SSD}}}Connector", name=v.name, kind=v.causality)
+                    ET.SubElement(c, f"{{{_SSC}}}{v.type}")
+            start = system.fmus[n].get("start") or {}
+            if start:
+                types = {v.name: v.type for v in md.modelVariables}
+                pb = ET.SubElement(ET.SubElement(comp, f"{{{_SSD}}}ParameterBindings"), f"{{{_SSD}}}ParameterBinding")
+                ps = ET.SubElement(ET.SubElement(pb, f"{{{_SSD}}}ParameterValues"), f"{{{_SSV}}}ParameterSet",
+                                   version="1.0", name=f"{n}_start")
+                params = ET.SubElement(ps, f"{{{_SSV}}}Parameters")
+                for k, v in start.items():
+                    p = ET.SubElement(params, f"{{{_SSV}}}Parameter", name=k)
+                    t = types[k]
+                    ET.SubElement(p, f"{{{_SSV}}}{t}", value=str(v).lower() if t == "Boolean" else str(v))
+        cs = ET.SubElement(sys_el, f"{{{_SSD}}}Connections")
+        for c in conns:
+            ET.SubElement(cs, f"{{{_SSD}}}Connection", startElement=c.src, startConnector=c.src_var,
+                          endElement=c.dst, endConnector=c.dst_var)
+        ET.SubElement(root, f"{{{_SSD}}}DefaultExperiment", startTime="0", stopTime=repr(system.stop_time))
+        xml = '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode")
+        ssp_path = Path(ssp_path)
+        ssp_path.parent.mkdir(parents=True, exist_ok=True)
+        tmp_zip = ssp_path.with_suffix(".ssp.tmp")
+        with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", xml)
+            for n, p in paths.items():
+                z.write(p, f"resources/{n}.fmu")
+        tmp_zip.replace(ssp_path)
+    return ssp_path
