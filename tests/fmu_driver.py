@@ -159,6 +159,21 @@ def case_bad_step(path):
     return {"status": res, "messages": MESSAGES[-3:]}
 
 
+def case_reset(path):
+    """fmi2Reset returns the instance to its initial state; a rerun gives the same outputs."""
+    fmu, vr = open_fmu(path)
+    fmu.exitInitializationMode()
+    a, _ = run(fmu, vr, 0.0, 5)
+    fmu.reset()
+    fmu.setupExperiment(startTime=0.0, stopTime=1.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    b, _ = run(fmu, vr, 0.0, 5)
+    fmu.terminate()
+    fmu.freeInstance()
+    return {"same": a == b}
+
+
 def case_multi(path):
     """Three instances with different parameters in one process, then a second 'co-simulation'."""
     out = {}

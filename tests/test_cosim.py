@@ -122,3 +122,13 @@ def test_ssp_export_runs_on_libcosim_with_the_same_results(cache, tmp_path):
     ref = run_system(sysm, cache)["vehicle.ws1.L.Q"][1:]
     # identical only if the SSP's parameter bindings (the vehicle's internal source off) were applied
     assert np.allclose(q, ref, rtol=1e-9, atol=0)
+
+
+def test_skyhook_system_on_both_engines(cache):
+    pytest.importorskip("libcosimpy")
+    from vehicle_track_fmu.cosim import run_system_libcosim
+    sysm = dataclasses.replace(load_system(models_dir() / "systems" / "skyhook.toml"), stop_time=0.05)
+    a = run_system_libcosim(sysm, cache)
+    b = run_system(sysm, cache)
+    for k in ("vehicle.carbody.az", "vehicle.ws1.L.Q", "skyhook.bogie2.R.F_act"):
+        assert np.allclose(a[k][1:], b[k][1:], rtol=1e-9, atol=1e-9), k

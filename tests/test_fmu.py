@@ -94,6 +94,10 @@ def test_zero_and_negative_communication_steps_rejected(fmu):
     assert sum("step size must be > 0" in m for m in r["messages"]) == 2
 
 
+def test_reset_returns_to_the_initial_state(fmu):
+    assert drive("reset", fmu)["same"]
+
+
 def test_several_instances_differ_and_two_cosimulations_exit_cleanly(fmu):
     r = drive("multi", fmu)
     a, b = np.array(r["round0"]), np.array(r["round1"])
