@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import sys
 from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
@@ -15,23 +14,15 @@ from pythonfmu.enums import Fmi2Status
 
 
 def _load_package(resources=None):
-    """The bundled package under its build-unique name (see vehicle_track_fmi2._load_package)."""
+    """This FMU's bundled package (vehicle_track_fmu/bundle_loader.py), or the installed one at build time."""
     bundle = Path(resources or Path(__file__).resolve().parent) / "vtf_bundle"
     if not (bundle / "BUNDLE_NAME").is_file():
         import vehicle_track_fmu
         return vehicle_track_fmu
-    name = (bundle / "BUNDLE_NAME").read_text().strip()
-    cached = sys.modules.get(name)
-    if cached is not None and not Path(cached.__file__).is_file():
-        for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
-            del sys.modules[key]
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, bundle / "__init__.py",
-                                                      submodule_search_locations=[str(bundle)])
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    spec = importlib.util.spec_from_file_location("_vtf_bundle_loader", bundle / "bundle_loader.py")
+    loader = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(loader)
+    return loader.load_package(bundle)
 
 
 _fmu = importlib.import_module(_load_package().__name__ + ".fmu_interface")

@@ -8,38 +8,22 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import sys
 from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-def _load_package(resources=None):
-    """The bundled copy of vehicle_track_fmu, imported under its own unique module name.
 
-    The FMU's resources hold the package as ``vtf_bundle/`` with the name to import it under
-    (``_vtf_<version>_<hash>``): the FMU never runs an installed copy that the host imported first, and
-    its copy never shadows the host's ``import vehicle_track_fmu``; two different builds in one process
-    get two names. At build time (no bundle beside this file) the package is imported normally.
-    """
+def _load_package(resources=None):
+    """This FMU's bundled package (vehicle_track_fmu/bundle_loader.py), or the installed one at build time."""
     bundle = Path(resources or Path(__file__).resolve().parent) / "vtf_bundle"
     if not (bundle / "BUNDLE_NAME").is_file():
         import vehicle_track_fmu
         return vehicle_track_fmu
-    name = (bundle / "BUNDLE_NAME").read_text().strip()
-    cached = sys.modules.get(name)
-    if cached is not None and not Path(cached.__file__).is_file():
-        # an earlier extraction of this FMU, since deleted by its host (fmpy does so after a run):
-        # load this instance's copy instead
-        for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
-            del sys.modules[key]
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, bundle / "__init__.py",
-                                                      submodule_search_locations=[str(bundle)])
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    spec = importlib.util.spec_from_file_location("_vtf_bundle_loader", bundle / "bundle_loader.py")
+    loader = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(loader)
+    return loader.load_package(bundle)
 
 
 _pkg = _load_package()

@@ -124,8 +124,8 @@ class _Unit:
         self.dir = extract(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.type = {v.name: v.type for v in self.md.modelVariables}
-        self.outputs = [v.name for v in self.md.modelVariables if v.causality == "output"]
-        self.inputs = [v.name for v in self.md.modelVariables if v.causality == "input"]
+        ports = _ports(self.md)
+        self.outputs, self.inputs = ports.outputs, ports.inputs
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         self.fmu.instantiate()
@@ -153,6 +153,18 @@ class _Unit:
         self.fmu.terminate()
         self.fmu.freeInstance()
         shutil.rmtree(self.dir, ignore_errors=True)
+
+
+@dataclass
+class _Ports:
+    outputs: list
+    inputs: list
+
+
+def _ports(md) -> _Ports:
+    """Output and input names of an FMU's model description."""
+    return _Ports([v.name for v in md.modelVariables if v.causality == "output"],
+                  [v.name for v in md.modelVariables if v.causality == "input"])
 
 
 def _expand(system: System, units: dict) -> list[Connection]:
@@ -272,9 +284,8 @@ def run_system_libcosim(system: System | str | Path, cache_dir: str | Path | Non
             index[n] = idx
             vr = {v.name: v.valueReference for v in md.modelVariables}
             types = {v.name: v.type for v in md.modelVariables}
-            outs = [v.name for v in md.modelVariables if v.causality == "output"]
-            ins = [v.name for v in md.modelVariables if v.causality == "input"]
-            info[n] = (vr, outs, ins)
+            ports = _ports(md)
+            info[n] = (vr, ports.outputs, ports.inputs)
             for k, v in (f.get("start") or {}).items():
                 if k not in vr:
                     raise ConfigError(f"FMU '{n}' has no variable '{k}'")
@@ -283,11 +294,7 @@ def run_system_libcosim(system: System | str | Path, cache_dir: str | Path | Non
                 value = float(v) if types[k] == "Real" else int(v) if types[k] == "Integer" else v
                 setter(index[n], vr[k], value)
 
-        class _Meta:        # what _expand needs of a unit
-            def __init__(self, outs, ins):
-                self.outputs, self.inputs = outs, ins
-
-        conns = _expand(system, {n: _Meta(info[n][1], info[n][2]) for n in info})
+        conns = _expand(system, {n: _Ports(info[n][1], info[n][2]) for n in info})
         for c in conns:
             ex.connect_real_variables(index[c.src], info[c.src][0][c.src_var], index[c.dst], info[c.dst][0][c.dst_var])
         obs = CosimObserver.create_last_value()
@@ -338,12 +345,7 @@ def export_ssp(system: System | str | Path, ssp_path: str | Path, cache_dir: str
             md = read_model_description(str(paths[n]))
             metas[n] = md
 
-        class _Meta:
-            def __init__(self, md):
-                self.outputs = [v.name for v in md.modelVariables if v.causality == "output"]
-                self.inputs = [v.name for v in md.modelVariables if v.causality == "input"]
-
-        conns = _expand(system, {n: _Meta(md) for n, md in metas.items()})
+        conns = _expand(system, {n: _ports(md) for n, md in metas.items()})
         ET.register_namespace("ssd", _SSD)
         ET.register_namespace("ssc", _SSC)
         ET.register_namespace("ssv", _SSV)
