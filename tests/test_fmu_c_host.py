@@ -31,6 +31,7 @@ def test_c_host_steps_the_fmu_with_ld_preload_and_pythonpath(tmp_path):
     p = subprocess.run([str(host), str(binary), md.guid, (unzip / "resources").as_uri(), str(vr), "20", "0.001"],
                        capture_output=True, text=True, env=env, timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
+    assert "freed" in p.stderr                            # fmi2Terminate and fmi2FreeInstance returned
     rows = [tuple(map(float, line.split())) for line in p.stdout.splitlines()]
     assert len(rows) == 20 and rows[-1][0] == pytest.approx(0.02)
     assert all(40e3 < q < 90e3 for _, q in rows)          # wheel loads around the 61.7 kN static load

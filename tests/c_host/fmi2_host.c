@@ -6,6 +6,7 @@
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <unistd.h>
 
 typedef void *fmi2Component;
 typedef unsigned int fmi2ValueReference;
@@ -41,6 +42,7 @@ typedef void (*FreeInstance)(fmi2Component);
 #define LOAD(type, name) type name = (type)dlsym(lib, #name); if (!name) { fprintf(stderr, "missing %s\n", #name); return 2; }
 
 int main(int argc, char **argv) {
+    setvbuf(stdout, NULL, _IONBF, 0);       /* unbuffered: what was printed survives a crash */
     if (argc != 7) { fprintf(stderr, "usage: %s BINARY GUID URI VR N H\n", argv[0]); return 2; }
     void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (!lib) { fprintf(stderr, "dlopen: %s\n", dlerror()); return 3; }
@@ -69,5 +71,10 @@ int main(int argc, char **argv) {
     }
     fmi2Terminate(c);
     fmi2FreeInstance(c);
-    return 0;
+    fprintf(stderr, "freed\n");
+    /* pythonfmu's library finalises its embedded Python in static destructors at process exit, which
+     * crashes intermittently (SIGSEGV after a clean fmi2FreeInstance, pythonfmu issue #228; seen in 2 of 5
+     * runs here). Everything is freed and flushed by now: leave without running them. */
+    fflush(NULL);
+    _exit(0);
 }
