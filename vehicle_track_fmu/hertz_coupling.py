@@ -249,13 +249,16 @@ class HertzCoupledModel(VehicleTrackSystem):
         if law.with_slope is not None:
             # Newton from the explicit force: three steps suffice unless a contact is near saturation
             Fe = law(eta0)
+            small = 1e-4 * bound
             for _ in range(self.NEWTON_ITERATIONS):
                 Fy, slope = law.with_slope(eta0 + mob_V * Fe)
                 step = (Fe - Fy) / (1 + mob_V * slope)
                 Fe = Fe - step
-            # quadratic convergence (measured: errors 100 N → 0.07 N → 4e-8 N): once the last step is below
-            # 1e-4 μN the error left is ~1e-6 of that step, far below tol
-            if self.creep.law == "kalker-linear" or np.all(np.abs(step) <= 1e-4 * bound):
+                # quadratic convergence (measured: errors 100 N → 0.07 N → 4e-8 N): once a step is below
+                # 1e-4 μN the error left is ~1e-6 of that step, far below tol
+                if np.all(np.abs(step) <= small):
+                    break
+            if self.creep.law == "kalker-linear" or np.all(np.abs(step) <= small):
                 Fe = np.where(on, Fe, 0.0)
             else:
                 Fe = None

@@ -26,7 +26,8 @@ import math
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import cho_solve_banded, cholesky_banded
+from scipy.linalg import cholesky_banded
+from scipy.linalg.lapack import dpbtrs
 from scipy.sparse.linalg import splu
 
 from .config import TrackParams
@@ -228,7 +229,10 @@ class GeneralizedAlphaTrack:
         return (1 - self.af) * f_next + self.af * self.f_prev + self.R @ st
 
     def solve(self, rhs):
-        return cho_solve_banded((self.chol, False), rhs, check_finite=False)
+        x, info = dpbtrs(self.chol, rhs, lower=0)        # LAPACK directly: no wrapper checks per step
+        if info != 0:
+            raise np.linalg.LinAlgError(f"dpbtrs failed ({info})")
+        return x
 
     def finish(self, u, v, a, u1, f_next):
         """Acceleration and velocity at t_{n+1}; remembers f_{n+1} for the next step."""

@@ -175,13 +175,13 @@ def wheelset_generalised_forces(f: ContactForces, radius, x_lead, arm_signed, de
     r_c = (x_lead, arm, radius) (z down): M = r_c × f, plus the spin moment M_s n_K.
     """
     r = radius
-    sig = SIGMA[:, None]
     Fy, Fz = f.fy, f.fz
-    roll = arm_signed * Fz - r * Fy
-    spin = r * f.fx - x_lead * Fz - f.Ms * np.sin(delta)
-    yaw = x_lead * Fy - arm_signed * f.fx + f.Ms * sig * np.cos(delta)
-    per_wheel = np.stack([Fy.sum(1), Fz.sum(1), roll.sum(1), spin.sum(1), yaw.sum(1)], axis=1)  # (8, 5)
-    return per_wheel.reshape(4, 2, 5).sum(1)
+    comp = np.empty((5,) + Fy.shape)
+    comp[0], comp[1] = Fy, Fz
+    comp[2] = arm_signed * Fz - r * Fy                                     # roll
+    comp[3] = r * f.fx - x_lead * Fz - f.Ms * np.sin(delta)                # spin
+    comp[4] = x_lead * Fy - arm_signed * f.fx + f.Ms * SIGMA[:, None] * np.cos(delta)   # yaw
+    return comp.reshape(5, 4, 4).sum(axis=2).T                             # (4 wheelsets, 5)
 
 
 def wheel_outputs(f: ContactForces, geo, static_load: float):
