@@ -195,17 +195,22 @@ def _order(system: System, conns: list[Connection]) -> list[str]:
     return order
 
 
-def run_system(system: System | str | Path, cache_dir: str | Path | None = None) -> np.ndarray:
-    """Run a system; returns a structured array with 'time' and every '<fmu>.<output>'."""
+def _prepare(system, cache_dir):
+    """(system, folder relative FMU paths start from, FMU cache folder, temporary folder to clean or None)."""
     if not isinstance(system, System):
         system = load_system(system)
-    base = Path(system.source).parent
     tmp = None
     if cache_dir is None:
         tmp = tempfile.TemporaryDirectory(prefix="vtf_cosim_")
         cache_dir = tmp.name
     cache = Path(cache_dir)
     cache.mkdir(parents=True, exist_ok=True)
+    return system, Path(system.source).parent, cache, tmp
+
+
+def run_system(system: System | str | Path, cache_dir: str | Path | None = None) -> np.ndarray:
+    """Run a system; returns a structured array with 'time' and every '<fmu>.<output>'."""
+    system, base, cache, tmp = _prepare(system, cache_dir)
     units = {}
     try:
         for n, f in system.fmus.items():
@@ -264,15 +269,7 @@ def run_system_libcosim(system: System | str | Path, cache_dir: str | Path | Non
 
     log_output_level(CosimLogLevel.WARNING)
 
-    if not isinstance(system, System):
-        system = load_system(system)
-    base = Path(system.source).parent
-    tmp = None
-    if cache_dir is None:
-        tmp = tempfile.TemporaryDirectory(prefix="vtf_cosim_")
-        cache_dir = tmp.name
-    cache = Path(cache_dir)
-    cache.mkdir(parents=True, exist_ok=True)
+    system, base, cache, tmp = _prepare(system, cache_dir)
     try:
         ns = 1e9
         ex = CosimExecution.from_step_size(step_size=round(system.step * ns))
