@@ -44,7 +44,6 @@ FMU_PARAMETERS = (
                  "3-D spread of the irregularity across the rail head [m]; 0 = uniform (2-D)"),
     FmuParameter("irregularity_mu", "real", 0.0, "irregularity.mu", "3-D peak position on the rail head [m]"),
 )
-PARAMETER_NAMES = tuple(p.name for p in FMU_PARAMETERS)
 NO_STOP_TIME_DISTANCE_M = 2000.0
 
 

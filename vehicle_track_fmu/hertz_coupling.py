@@ -277,8 +277,7 @@ class HertzCoupledModel(VehicleTrackSystem):
                     break
             Fe = np.where(on, b_, 0.0)
         eta = eta0 + mob * Fe / V
-        f.Fxi, Fy_law, f.Ms = law.full(eta)
-        self.creep_residual = float(np.abs(Fe - Fy_law).max())
+        f.Fxi, _, f.Ms = law.full(eta)
         f.Feta = np.where(on, Fe, 0.0)
         f.eta = eta
         # the rail takes −Fη along t: local correction of the solution and of the load vector

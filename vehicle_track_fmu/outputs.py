@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 
 from .wheel_rail import WHEEL_NAMES
 
@@ -70,23 +69,3 @@ def output_variables() -> list[OutputVariable]:
 OUTPUTS = output_variables()
 OUTPUT_NAMES = [o.name for o in OUTPUTS]
 PER_WHEEL_KEYS = [k for k, _, _ in _PER_WHEEL]
-
-
-def sperling_weighting(f_hz: np.ndarray, direction: str) -> np.ndarray:
-    """Sperling frequency weighting B(f) (PHYSICS.md §9): lateral; vertical = lateral / 1.25."""
-    f = np.asarray(f_hz, float)
-    B = 0.737 * np.sqrt((1.911 * f ** 2 + (0.25 * f ** 2) ** 2)
-                        / ((1 - 0.277 * f ** 2) ** 2 + (1.563 * f - 0.0368 * f ** 3) ** 2))
-    return B / 1.25 if direction == "vertical" else B
-
-
-def sperling_index(acc_m_s2: np.ndarray, dt: float, direction: str) -> float:
-    """Sperling ride index Wz = (Σ a_i³ B(f_i)³ ...)^(1/10) over the spectrum of the record, a in cm/s²."""
-    a = np.asarray(acc_m_s2, float) * 100.0
-    a = a - a.mean()
-    spec = np.fft.rfft(a) * 2 / a.size
-    f = np.fft.rfftfreq(a.size, dt)
-    amp = np.abs(spec)
-    sel = (f >= 0.5) & (f <= 30)
-    return float(np.sum((amp[sel] ** 3) * sperling_weighting(f[sel], direction) ** 3 / np.maximum(f[sel], 1e-9))
-                 ** 0.1 * 0.896)

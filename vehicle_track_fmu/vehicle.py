@@ -100,10 +100,3 @@ class Vehicle:
     def carbody_point_jacobian(self, x: float, y: float, z: float) -> np.ndarray:
         """Displacement of a car-body point (track-frame position relative to the vehicle centre), 3×N_DOF."""
         return self._body_jacobian("carbody", np.array([x, y, z]))
-
-    def natural_frequencies_rigid_track(self) -> np.ndarray:
-        """Undamped frequencies [Hz] with wheelsets fixed vertically and laterally (a quick check)."""
-        free = [i for i in range(N_DOF) if not (BODIES[i // 5].startswith("ws"))]
-        K = self.K[np.ix_(free, free)]
-        w2 = np.linalg.eigvalsh(K / np.sqrt(np.outer(self.M[free], self.M[free])))
-        return np.sqrt(np.clip(w2, 0, None)) / (2 * np.pi)
