@@ -6,27 +6,17 @@ Inputs ``carbody.vz_sec.{b1L,b1R,b2L,b2R}`` (car body vertical velocity at the s
 from __future__ import annotations
 
 import importlib
-import importlib.util
 from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
+from vtf_bootstrap import load_package  # shipped beside this file (fmu_src/vtf_bootstrap.py)
 
 
-def _load_package(resources=None):
-    """This FMU's bundled package (vehicle_track_fmu/bundle_loader.py), or the installed one at build time."""
-    bundle = Path(resources or Path(__file__).resolve().parent) / "vtf_bundle"
-    if not (bundle / "BUNDLE_NAME").is_file():
-        import vehicle_track_fmu
-        return vehicle_track_fmu
-    spec = importlib.util.spec_from_file_location("_vtf_bundle_loader", bundle / "bundle_loader.py")
-    loader = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(loader)
-    return loader.load_package(bundle)
 
-
-_fmu = importlib.import_module(_load_package().__name__ + ".fmu_interface")
-AdapterSlave = importlib.import_module(_load_package().__name__ + ".fmu_slave_glue").AdapterSlave
+_pkg = load_package(Path(__file__).resolve().parent)
+_fmu = importlib.import_module(_pkg.__name__ + ".fmu_interface")
+AdapterSlave = importlib.import_module(_pkg.__name__ + ".fmu_slave_glue").AdapterSlave
 
 
 class SkyhookSuspension(AdapterSlave, Fmi2Slave):
@@ -38,7 +28,7 @@ class SkyhookSuspension(AdapterSlave, Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        pkg = _load_package(self.resources)
+        pkg = load_package(self.resources)
         a = self.adapter = importlib.import_module(pkg.__name__ + ".fmu_interface").SkyhookAdapter(self.resources)
         for name, start, desc in a.PARAMETERS:
             self.register_variable(Real(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,

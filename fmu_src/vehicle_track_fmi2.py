@@ -7,26 +7,15 @@ simulator at each doStep, outputs are read back.
 from __future__ import annotations
 
 import importlib
-import importlib.util
 from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
+from vtf_bootstrap import load_package  # shipped beside this file (fmu_src/vtf_bootstrap.py)
 
 
-def _load_package(resources=None):
-    """This FMU's bundled package (vehicle_track_fmu/bundle_loader.py), or the installed one at build time."""
-    bundle = Path(resources or Path(__file__).resolve().parent) / "vtf_bundle"
-    if not (bundle / "BUNDLE_NAME").is_file():
-        import vehicle_track_fmu
-        return vehicle_track_fmu
-    spec = importlib.util.spec_from_file_location("_vtf_bundle_loader", bundle / "bundle_loader.py")
-    loader = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(loader)
-    return loader.load_package(bundle)
 
-
-_pkg = _load_package()
+_pkg = load_package(Path(__file__).resolve().parent)
 _fmu = importlib.import_module(_pkg.__name__ + ".fmu_interface")
 FMU_PARAMETERS = _fmu.FMU_PARAMETERS
 AdapterSlave = importlib.import_module(_pkg.__name__ + ".fmu_slave_glue").AdapterSlave
@@ -47,7 +36,7 @@ class VehicleTrack(AdapterSlave, Fmi2Slave):
         super().__init__(**kwargs)
         # the adapter reads the model data of *this* instance's resources (the package module may be a
         # cached copy from an earlier, since deleted, extraction of the FMU in this process)
-        pkg = _load_package(self.resources)
+        pkg = load_package(self.resources)
         self.adapter = importlib.import_module(pkg.__name__ + ".fmu_interface").FmuAdapter(self.resources)
         a = self.adapter
         for p in FMU_PARAMETERS:

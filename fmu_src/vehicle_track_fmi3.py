@@ -8,25 +8,14 @@ bogie2.L, bogie2.R). Array setters are explicit: pythonfmu3 0.3.4's default one 
 from __future__ import annotations
 
 import importlib
-import importlib.util
 from pathlib import Path
 
 from pythonfmu3 import Dimension, Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Float64, Int32, String, Unit
+from vtf_bootstrap import load_package  # shipped beside this file (fmu_src/vtf_bootstrap.py)
 
 
-def _load_package(resources=None):
-    """This FMU's bundled package (vehicle_track_fmu/bundle_loader.py), or the installed one at build time."""
-    bundle = Path(resources or Path(__file__).resolve().parent) / "vtf_bundle"
-    if not (bundle / "BUNDLE_NAME").is_file():
-        import vehicle_track_fmu
-        return vehicle_track_fmu
-    spec = importlib.util.spec_from_file_location("_vtf_bundle_loader", bundle / "bundle_loader.py")
-    loader = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(loader)
-    return loader.load_package(bundle)
 
-
-_pkg = _load_package()
+_pkg = load_package(Path(__file__).resolve().parent)
 _fmu = importlib.import_module(_pkg.__name__ + ".fmu_interface")
 _out = importlib.import_module(_pkg.__name__ + ".outputs")
 _wr = importlib.import_module(_pkg.__name__ + ".wheel_rail")
@@ -55,7 +44,7 @@ class VehicleTrack(AdapterSlave, Fmi3Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        pkg = _load_package(self.resources)               # a live copy of the package (see fmi2)
+        pkg = load_package(self.resources)               # a live copy of the package (see fmi2)
         a = self.adapter = importlib.import_module(pkg.__name__ + ".fmu_interface").FmuAdapter(self.resources)
         self.time = 0.0
         used = ({_unit(u) for u in UNITS.values()} | {"m", "N", "s", "km/h"}) - {None}

@@ -24,6 +24,7 @@ from .outputs import OUTPUTS
 
 FMU_SRC = Path(__file__).resolve().parent.parent / "fmu_src"
 SLAVES = {2: "vehicle_track_fmi2.py", 3: "vehicle_track_fmi3.py"}
+BOOTSTRAP = "vtf_bootstrap.py"
 PEERS = {"TrackIrregularity": "track_irregularity_fmi2.py", "SkyhookSuspension": "skyhook_suspension_fmi2.py"}
 
 
@@ -59,8 +60,11 @@ def _build(slave_file: str, fmi: int, final: Path) -> Path:
         script = tmp / "script" / slave_file
         script.parent.mkdir()
         shutil.copy2(_slave_source(slave_file), script)
+        # the slaves' shared bootstrap: beside the script for the build, in resources/ for the FMU
+        bootstrap = _slave_source(BOOTSTRAP)
+        shutil.copy2(bootstrap, script.parent / BOOTSTRAP)
         pkg = _stage_package(tmp / "stage")
-        fmu = Path(FmuBuilder.build_FMU(script, dest=tmp / "fmu", project_files=[pkg], **options))
+        fmu = Path(FmuBuilder.build_FMU(script, dest=tmp / "fmu", project_files=[pkg, bootstrap], **options))
         if fmi == 2:
             _postprocess(fmu, final)
         else:

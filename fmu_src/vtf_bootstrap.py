@@ -1,0 +1,37 @@
+"""Find and import the copy of vehicle_track_fmu that an FMU carries (shared by every slave in fmu_src/).
+
+Shipped beside each slave in the FMU's resources. It holds no state and takes the resources folder as an
+argument, so when several of our FMUs live in one process and Python's module cache hands all of them the
+first copy of this file, each still loads *its own* bundle.
+
+The bundle (``resources/vtf_bundle``) is imported under the name in its ``BUNDLE_NAME`` file
+(``_vtf_<version>_<content hash>``): an FMU never runs an installed ``vehicle_track_fmu`` that its host
+imported first, its copy never shadows the host's, and two different builds in one process get two names.
+A cached copy whose folder its host has since deleted (fmpy unpacks an FMU per simulation and removes it
+afterwards) is dropped and loaded again from the given folder. At build time there is no bundle beside
+the slave, and the installed package is imported.
+"""
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+
+def load_package(resources):
+    bundle = Path(resources) / "vtf_bundle"
+    if not (bundle / "BUNDLE_NAME").is_file():
+        import vehicle_track_fmu
+        return vehicle_track_fmu
+    name = (bundle / "BUNDLE_NAME").read_text().strip()
+    cached = sys.modules.get(name)
+    if cached is not None and not Path(cached.__file__).is_file():
+        for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
+            del sys.modules[key]
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, bundle / "__init__.py",
+                                                      submodule_search_locations=[str(bundle)])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
