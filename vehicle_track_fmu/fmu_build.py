@@ -8,7 +8,7 @@ the model data) and runs pythonfmu's builder; then it rewrites modelDescription.
 * ``initial`` / ``start`` attributes as FMILib-based hosts (libcosim) expect them.
 
 The FMU bundles the package (``resources/vtf_bundle``) so that it runs in any host Python that has
-numpy and scipy, imported under a name unique to the build (see the slave's ``_load_package``).
+numpy and scipy, imported under a name unique to the build (see ``fmu_src/vtf_bootstrap.py``).
 """
 from __future__ import annotations
 
