@@ -15,7 +15,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=1.0, help="simulated time [s]")
     args = ap.parse_args()
-    sc = load_scenario("default", [f"distance_m={args.seconds * 200 / 3.6 + 5}"])
+    sc = load_scenario("default", ['contact_model="hertz"', "dt=1e-4", f"distance_m={args.seconds * 200 / 3.6 + 5}"])
     t0 = time.perf_counter()
     model = HertzCoupledModel(sc, profile=True)
     t_init = time.perf_counter() - t0

@@ -39,11 +39,13 @@ one step by an impulse ≈ N Δt.
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 from scipy.linalg.lapack import dgesv
 
+from .compiled import kernel
 from .config import Scenario
 from .coupled_system import ModelBreakdown, VehicleTrackSystem
 from .track import GeneralizedAlphaTrack, generalized_alpha_matrices
@@ -52,6 +54,7 @@ from .wheel_rail import N_WHEELS, SIGMA, V_MIN, WHEELSET_OF_WHEEL, ContactForces
 
 N_CONTACTS = 2 * N_WHEELS           # per wheel: tread and flange zone
 X, T, N, S = range(4)               # interface directions: longitudinal, tangent, normal, spin
+S_ = S                              # (the spin direction where S names a compliance matrix)
 CREEP = np.array([X, T, S])
 GAP_TOLERANCE = 1e-8                # m: an open contact closes when its gap would fall below −this
 MAX_ACTIVE_SET_PASSES = 3 * N_CONTACTS
@@ -152,38 +155,14 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         t = (0, σ cos δ, sin δ), n = (0, σ sin δ, −cos δ), n_K = (0, −sin δ, σ cos δ).
         """
         _, Nw, Nv, Nphi = interp
-        r, arm, xl = geo.radius, arm_signed, geo.x_lead
-        sd, cd = np.sin(geo.delta), np.cos(geo.delta)
-        sig = SIGMA[:, None]
-        # lateral (y) and vertical (z) coefficients of the t and n rows: (8, 2, 2) [zone, (t, n)]
-        cy, cz = np.empty((N_WHEELS, 2, 2)), np.empty((N_WHEELS, 2, 2))      # (np.stack is slow)
-        cy[..., 0], cy[..., 1] = sig * cd, sig * sd
-        cz[..., 0], cz[..., 1] = sd, -cd
-        Jw = np.zeros((N_WHEELS, 2, 4, 5))
-        Jw[:, :, X, 3], Jw[:, :, X, 4] = r, -arm
-        Jw[:, :, T:N + 1, 0] = cy
-        Jw[:, :, T:N + 1, 1] = cz
-        Jw[:, :, T:N + 1, 2] = cz * arm[..., None] - cy * r[..., None]
-        Jw[:, :, T:N + 1, 3] = -cz * xl[..., None]
-        Jw[:, :, T:N + 1, 4] = cy * xl[..., None]
-        Jw[:, :, S, 3], Jw[:, :, S, 4] = -sd, sig * cd
-        lat = (Nv + self.sc.track.head_height * Nphi)[:, None, None, :]          # (8, 1, 1, 10)
-        vert = (Nw[:, None, :] + dy[:, :, None] * Nphi[:, None, :])[:, :, None, :]   # (8, 2, 1, 10)
-        Jr = np.zeros((N_WHEELS, 2, 4, 10))
-        Jr[:, :, T:N + 1] = cy[..., None] * lat + cz[..., None] * vert
-        return Jw, Jr
+        return _interface_rows(geo.radius, arm_signed, geo.x_lead, geo.delta, Nw, Nv, Nphi, dy,
+                               self.sc.track.head_height)
 
     def _compliance(self, k, Jw, Jr, idx):
         """S (4m, 4m) for the contacts k (m,): relative displacement at t_{n+1} per unit contact force,
         (1 − αf) J K_eff⁻¹ Jᵀ, from the precomputed compliances of vehicle and track."""
-        m = k.size
         Gr, Gv = self._compliance_blocks(k, idx)
-        A = Jr.reshape(N_CONTACTS, 4, 10)[k]                            # (m, 4, 10)
-        T = (A @ Gr).reshape(m, 4, m, 10).transpose(2, 0, 1, 3).reshape(m, 4 * m, 10)
-        Sr = (T @ A.transpose(0, 2, 1)).transpose(1, 0, 2).reshape(4 * m, 4 * m)
-        B = Jw.reshape(N_CONTACTS, 4, 5)[k]                              # (m, 4, 5)
-        Sv = (B[:, None] @ Gv @ B[None].transpose(0, 1, 3, 2)).transpose(0, 2, 1, 3).reshape(4 * m, 4 * m)
-        return (1 - self.af) * (Sr + Sv)
+        return _interface_compliance(k, Jw, Jr, Gr, Gv, 1 - self.af)
 
     def _compliance_blocks(self, k, idx):
         """K_eff⁻¹ blocks among the contacts k: rail (m, 10, m·10) over their elements' DOFs and vehicle
@@ -213,31 +192,13 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         """
         c = geo.const
         a, b, xi, eta, spin = self.ellipse_and_creepages(kin, geo, N_lag, arm_signed, irr, dy)
-        on = N_lag > 0
-        Gc2 = (self.creep.shear_modulus * a * b) * on                    # G c², zero on open contacts
-        cc = np.sqrt(a * b)
-        D = np.zeros((N_WHEELS, 2, 9))
-        D[..., 0] = -Gc2 * c.C11
-        D[..., 4] = -Gc2 * c.C22
-        D[..., 5] = -Gc2 * cc * c.C23
-        D[..., 7] = -D[..., 5]
-        D[..., 8] = -Gc2 * cc * cc * c.C33
-        D = D.reshape(N_CONTACTS, 3, 3)
-        nu = np.empty((N_WHEELS, 2, 3))
-        nu[..., 0], nu[..., 1], nu[..., 2] = xi, eta, spin
-        nu = nu.reshape(N_CONTACTS, 3)
-        F_lin = (D @ nu[:, :, None])[..., 0]
         law = self.creep.law
-        if law == "kalker-linear":
-            return nu, F_lin, D, a, b
-        if law == "kalker-she":
-            # Shen–Hedrick–Elkins: the linear forces scaled by F'/F (the same factor as creep.py's)
-            lin = np.hypot(F_lin[:, 0], F_lin[:, 1])
-            limit = self.creep.friction * N_lag.ravel()
-            u = np.minimum(lin / np.maximum(limit, 1e-300), 1e6)
-            eps = np.where(u < 3, 1 - u / 3 + u * u / 27, 1.0 / np.maximum(u, 3.0)) * (limit > 0)
-            return nu, F_lin * eps[:, None], D * np.minimum(eps, 1.0)[:, None, None], a, b
+        nu, F, D = _secant_creep(xi, eta, spin, a, b, N_lag, c.C11, c.C22, c.C23, c.C33,
+                                 self.creep.shear_modulus, self.creep.friction, law == "kalker-she")
+        if not law.startswith("fastsim"):
+            return nu, F, D, a, b
         Fx, Fy, Mz = self.creep.forces(xi, eta, spin, N_lag, a, b, geo.const_tuple)     # FASTSIM
+        F_lin = F
         F = np.empty((N_WHEELS, 2, 3))
         F[..., 0], F[..., 1], F[..., 2] = Fx, Fy, Mz
         F = F.reshape(N_CONTACTS, 3)
@@ -282,7 +243,6 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         e = e.reshape(N_CONTACTS, 4)
         g_n = (gap * np.cos(geo.delta)).ravel()                         # normal gap at the prediction
         P = gam / (beta * dt * max(self.V, V_MIN))                      # displacement → creepage
-        Jn_w, Jn_r = Jw[:, :, N], Jr[:, :, N]
         active = self.active.ravel() | (g_n <= 0.0)
         opening_only = False
         for passes in range(1, MAX_ACTIVE_SET_PASSES + 2 * N_CONTACTS + 1):
@@ -290,15 +250,11 @@ class ConstraintCoupledModel(VehicleTrackSystem):
             lam, rel_k = self._solve_contacts(k, g_n, e, Jw, Jr, idx, D, F_pred, P)
             # apply the contact forces: vehicle through its K_eff⁻¹ columns, track by a second solve
             lam8 = lam.reshape(N_WHEELS, 2, 4)
-            gen_w = np.einsum("wzdk,wzd->wk", Jw, lam8)                # (8, 5) on each wheel's wheelset
-            gen_ws = np.add.reduce(gen_w.reshape(4, 2, 5), 1).ravel()   # (20,)
+            gen_ws, load = _contact_loads(Jw, Jr, lam8, idx, self.track.n)   # the rail takes −λ
             q1 = q_star + (1 - af) * (self.Kv_ws @ gen_ws)
-            rail_gen = np.einsum("wzdk,wzd->wk", Jr, lam8)               # (8, 10); the rail takes −λ
-            load = -np.bincount(idx.ravel(), weights=rail_gen.ravel(), minlength=self.track.n)
             u1 = u_star + (1 - af) * ga.solve(load)
             # the open contacts' gaps after the step (linearised at the prediction)
-            dq1, du1 = (q1 - q_pred)[self.wheel_dofs], u1[idx] - u_pred
-            gap_after = g_n + ((Jn_w * dq1[:, None, :]).sum(-1) - (Jn_r * du1[:, None, :]).sum(-1)).ravel()
+            gap_after = _normal_gaps(g_n, Jw, Jr, q1 - q_pred, self.wheel_dofs, u1, idx, u_pred)
             pulling = active & (lam[:, N] < 0.0)
             closing = ~active & (gap_after < -GAP_TOLERANCE) & (not opening_only)
             violated = np.nonzero(pulling | closing)[0]
@@ -362,22 +318,12 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         if m == 0:
             return lam, np.zeros((0, 4))
         S = self._compliance(k, Jw, Jr, idx)
-        L = np.zeros((m, 4, 4))
-        L[:, N, N] = 1.0
-        L[:, CREEP[:, None], CREEP[None, :]] = -P * D[k]
-        ek = e[k]
-        A = (L @ S.reshape(m, 4, 4 * m)).reshape(4 * m, 4 * m)
-        diag = np.arange(4 * m).reshape(m, 4)[:, CREEP].ravel()
-        A[diag, diag] += 1.0
-        rhs = np.empty((m, 4))
-        rhs[:, CREEP] = F_pred[k]
-        rhs[:, N] = -g_n[k]
-        rhs -= (L @ ek[:, :, None])[..., 0]
-        _, _, x, info = dgesv(A, rhs.ravel(), overwrite_a=1, overwrite_b=0)
+        A, rhs = _interface_system(k, S, D, P, e, g_n, F_pred)
+        _, _, x, info = dgesv(A, rhs, overwrite_a=1, overwrite_b=0)
         if info != 0:
             raise np.linalg.LinAlgError(f"contact interface system is singular (dgesv info {info})")
         lam[k] = x.reshape(m, 4)
-        return lam, ek + (S @ x).reshape(m, 4)
+        return lam, e[k] + (S @ x).reshape(m, 4)
 
     def _irregularity_acceleration(self, geo, irr, f):
         """a_irr = d²r/dt² at the moving contact point (8,): v² r_xx + 2 v ṡ r_xs + ṡ² r_ss + s̈ r_s.
@@ -386,12 +332,12 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         main contact's position on the head by backward differences.
         """
         V = self.V
-        rows = np.arange(N_WHEELS)
-        main = np.argmax(f.N, axis=1)
-        s = geo.s_rail[rows, main]
         if not self.is_3d:
             self.s_hist = None
             return V ** 2 * irr["r_xx"]
+        rows = np.arange(N_WHEELS)
+        main = np.argmax(f.N, axis=1)
+        s = geo.s_rail[rows, main]
         if self.s_hist is None:
             self.s_hist = np.stack([s, s])
         s1, s2 = self.s_hist
@@ -405,3 +351,175 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         c, cx, cxx = irr["c"], irr["c_x"], irr["c_xx"]
         return (V ** 2 * (irr["r_xx"] - cxx + cxx * w0) + 2 * V * sd * cx * ws + sd ** 2 * c * wss
                 + sdd * c * ws)
+
+
+# ---- compiled kernels of the step (numba when installed, see compiled.py) ----------------------
+@kernel
+def _interface_rows(radius, arm, x_lead, delta, Nw, Nv, Nphi, dy, head_height):
+    """Jw (8, 2, 4, 5) and Jr (8, 2, 4, 10): see ConstraintCoupledModel._interface_rows."""
+    n_w, n_z = radius.shape
+    n_d = Nw.shape[1]
+    Jw = np.zeros((n_w, n_z, 4, 5))
+    Jr = np.zeros((n_w, n_z, 4, n_d))
+    for w in range(n_w):
+        sig = SIGMA[w]
+        for z in range(n_z):
+            r, a, xl = radius[w, z], arm[w, z], x_lead[w, z]
+            sd, cd = math.sin(delta[w, z]), math.cos(delta[w, z])
+            Jw[w, z, X, 3], Jw[w, z, X, 4] = r, -a
+            for d in (T, N):
+                # lateral and vertical components of t = (0, σ cos δ, sin δ), n = (0, σ sin δ, −cos δ)
+                cy = sig * cd if d == T else sig * sd
+                cz = sd if d == T else -cd
+                Jw[w, z, d, 0] = cy
+                Jw[w, z, d, 1] = cz
+                Jw[w, z, d, 2] = cz * a - cy * r
+                Jw[w, z, d, 3] = -cz * xl
+                Jw[w, z, d, 4] = cy * xl
+                for k in range(n_d):
+                    Jr[w, z, d, k] = (cy * (Nv[w, k] + head_height * Nphi[w, k])
+                                      + cz * (Nw[w, k] + dy[w, z] * Nphi[w, k]))
+            Jw[w, z, S, 3], Jw[w, z, S, 4] = -sd, sig * cd
+    return Jw, Jr
+
+
+@kernel
+def _interface_compliance(k, Jw, Jr, Gr, Gv, one_minus_af):
+    """S (4m, 4m) = (1 − αf) J K_eff⁻¹ Jᵀ among the closed contacts k (m,): rail part from the element
+    blocks Gr (m, 10, m·10), vehicle part from the wheelset blocks Gv (m, m, 5, 5). Only the t and n
+    rows of J_rail are nonzero (the rail moves laterally and vertically)."""
+    m = k.size
+    n_z = Jw.shape[1]
+    n_d = Jr.shape[3]
+    S = np.zeros((4 * m, 4 * m))
+    GJr = np.zeros((m * n_d, 2))          # K_eff⁻¹ J_railᵀ of contact j, rows over the elements of every i
+    GJw = np.zeros((5, 4))
+    for j in range(m):
+        wj, zj = k[j] // n_z, k[j] % n_z
+        for i in range(m):
+            wi, zi = k[i] // n_z, k[i] % n_z
+            for p in range(n_d):
+                for e in range(2):
+                    acc = 0.0
+                    for q in range(n_d):
+                        acc += Gr[i, p, j * n_d + q] * Jr[wj, zj, T + e, q]
+                    GJr[i * n_d + p, e] = acc
+            for p in range(5):
+                for e in range(4):
+                    acc = 0.0
+                    for q in range(5):
+                        acc += Gv[i, j, p, q] * Jw[wj, zj, e, q]
+                    GJw[p, e] = acc
+            for d in range(4):
+                for e in range(4):
+                    acc = 0.0
+                    for p in range(5):
+                        acc += Jw[wi, zi, d, p] * GJw[p, e]
+                    if (d == T or d == N) and (e == T or e == N):
+                        for p in range(n_d):
+                            acc += Jr[wi, zi, d, p] * GJr[i * n_d + p, e - T]
+                    S[4 * i + d, 4 * j + e] = one_minus_af * acc
+    return S
+
+
+@kernel
+def _interface_system(k, S, D, P, e, g_n, F_pred):
+    """(L S + E_c) λ = F̃ − L e (see _solve_contacts): matrix (4m, 4m) and right-hand side (4m,)."""
+    m = k.size
+    A = np.zeros((4 * m, 4 * m))
+    rhs = np.empty(4 * m)
+    creep = (X, T, S_)
+    for i in range(m):
+        c = k[i]
+        # normal row: the gap closes
+        for col in range(4 * m):
+            A[4 * i + N, col] = S[4 * i + N, col]
+        rhs[4 * i + N] = -g_n[c] - e[c, N]
+        # creep rows: λ_c − (−P D) (e_c + S_c λ) = F(ν*)
+        for a in range(3):
+            row = 4 * i + creep[a]
+            r = F_pred[c, a]
+            for b in range(3):
+                L = -P * D[c, a, b]
+                r -= L * e[c, creep[b]]
+                for col in range(4 * m):
+                    A[row, col] += L * S[4 * i + creep[b], col]
+            A[row, row] += 1.0
+            rhs[row] = r
+    return A, rhs
+
+
+@kernel
+def _contact_loads(Jw, Jr, lam, idx, n_track):
+    """Generalised forces of the contact forces λ (8, 2, 4) on the wheelsets (20,) and, with the
+    opposite sign, on the track (n_track,)."""
+    n_w, n_z = lam.shape[0], lam.shape[1]
+    gen = np.zeros(5 * (n_w // 2))
+    load = np.zeros(n_track)
+    for w in range(n_w):
+        ws = w // 2
+        for kk in range(5):
+            acc = 0.0
+            for z in range(n_z):
+                for d in range(4):
+                    acc += Jw[w, z, d, kk] * lam[w, z, d]
+            gen[5 * ws + kk] += acc
+        for kk in range(Jr.shape[3]):
+            acc = 0.0
+            for z in range(n_z):
+                for d in range(4):
+                    acc += Jr[w, z, d, kk] * lam[w, z, d]
+            load[idx[w, kk]] -= acc
+    return gen, load
+
+
+@kernel
+def _normal_gaps(g_n, Jw, Jr, dq, wheel_dofs, u1, idx, u_pred):
+    """Normal gaps (16,) after the step, linearised at the prediction: g + Jn_w Δq − Jn_r Δu."""
+    n_w, n_z = Jw.shape[0], Jw.shape[1]
+    gap = np.empty(n_w * n_z)
+    for w in range(n_w):
+        for z in range(n_z):
+            g = g_n[w * n_z + z]
+            for kk in range(5):
+                g += Jw[w, z, N, kk] * dq[wheel_dofs[w, kk]]
+            for kk in range(Jr.shape[3]):
+                g -= Jr[w, z, N, kk] * (u1[idx[w, kk]] - u_pred[w, kk])
+            gap[w * n_z + z] = g
+    return gap
+
+
+@kernel
+def _secant_creep(xi, eta, spin, a, b, N_lag, C11, C22, C23, C33, G, friction, she):
+    """Creepages ν* (16, 3), creep forces F(ν*) (16, 3) and secant stiffness D (16, 3, 3) per contact.
+
+    D = ∂(Fξ, Fη, Ms)/∂(ξ, η, φ) of Kalker's linear law (zero on open contacts); with ``she`` the
+    forces and D are scaled by Shen–Hedrick–Elkins' F'/F at ν* (≤ 1).
+    """
+    n_w, n_z = xi.shape
+    nu, F, D = np.empty((n_w * n_z, 3)), np.empty((n_w * n_z, 3)), np.zeros((n_w * n_z, 3, 3))
+    for w in range(n_w):
+        for z in range(n_z):
+            c = w * n_z + z
+            nu[c, 0], nu[c, 1], nu[c, 2] = xi[w, z], eta[w, z], spin[w, z]
+            Gc2 = G * a[w, z] * b[w, z] if N_lag[w, z] > 0.0 else 0.0
+            cc = math.sqrt(a[w, z] * b[w, z])
+            D[c, 0, 0] = -Gc2 * C11[w, z]
+            D[c, 1, 1] = -Gc2 * C22[w, z]
+            D[c, 1, 2] = -Gc2 * cc * C23[w, z]
+            D[c, 2, 1] = -D[c, 1, 2]
+            D[c, 2, 2] = -Gc2 * cc * cc * C33[w, z]
+            for i in range(3):
+                F[c, i] = D[c, i, 0] * nu[c, 0] + D[c, i, 1] * nu[c, 1] + D[c, i, 2] * nu[c, 2]
+            if she:
+                # Shen–Hedrick–Elkins: the linear forces scaled by F'/F (the same factor as creep.py's)
+                limit = friction * N_lag[w, z]
+                eps = 0.0
+                if limit > 0.0:
+                    u = min(math.hypot(F[c, 0], F[c, 1]) / limit, 1e6)
+                    eps = 1.0 - u / 3.0 + u * u / 27.0 if u < 3.0 else 1.0 / u
+                for i in range(3):
+                    F[c, i] *= eps
+                    for j in range(3):
+                        D[c, i, j] *= min(eps, 1.0)
+    return nu, F, D

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import savgol_filter
 
+from .compiled import kernel
 from .config import ConfigError
 from .profiles import Profile
 
@@ -201,12 +202,9 @@ class ContactTable:
 
     def lookup(self, de: np.ndarray):
         """ContactPoints (and ContactConstants, or None) at the displacements de (n,)."""
-        u = (np.asarray(de, float) - self.de0) / self.step
-        i = np.minimum(np.maximum(u.astype(int), 0), self.n - 2)     # (np.clip is slow on small arrays)
-        w = np.minimum(np.maximum(u - i, 0.0), 1.0)[:, None, None]
-        v = self.stack[i] * (1 - w) + self.stack[i + 1] * w
-        pts = ContactPoints(*(v[:, j] for j in range(self.n_geo)))
-        cc = ContactConstants(*(v[:, j] for j in range(self.n_geo, v.shape[1]))) if self.has_constants else None
+        v = _interpolate_table(self.stack, self.de0, self.step, np.asarray(de, float).ravel())
+        pts = ContactPoints(*v[:self.n_geo])
+        cc = ContactConstants(*v[self.n_geo:]) if self.has_constants else None
         return pts, cc
 
     def flange_contact_shift(self) -> float:
@@ -215,3 +213,19 @@ class ContactTable:
         outward = self.de <= 0
         jump = outward & (gap[:, 1] < gap[:, 0])
         return float(-self.de[jump].max()) if jump.any() else float("inf")
+
+
+@kernel
+def _interpolate_table(stack, de0, step, de):
+    """Linear interpolation of the table rows stack (n_de, field, zone) at de (m,), clamped to the
+    table; returns (field, m, zone) so that each field is a contiguous (m, zone) array."""
+    n, n_field, n_zone = stack.shape
+    out = np.empty((n_field, de.size, n_zone))
+    for k in range(de.size):
+        u = (de[k] - de0) / step
+        i = min(max(int(u), 0), n - 2) if u > 0.0 else 0
+        w = min(max(u - i, 0.0), 1.0)
+        for j in range(n_field):
+            for z in range(n_zone):
+                out[j, k, z] = stack[i, j, z] * (1.0 - w) + stack[i + 1, j, z] * w
+    return out

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .compiled import kernel
 from .config import Scenario
 from .contact_geometry import ContactConstants, ContactGeometry, ContactTable
 from .irregularity import RailIrregularity
@@ -178,9 +179,7 @@ class VehicleTrackSystem:
     def rail_at_wheels(ui, vi, interp):
         """Rail centre-line w, ẇ, v, v̇, φ, φ̇ at the contact sections from gathered DOFs u[idx], v[idx]."""
         _, Nw, Nv, Nphi = interp
-        add = np.add.reduce                      # (ndarray.sum goes through a Python wrapper)
-        return (add(Nw * ui, 1), add(Nw * vi, 1), add(Nv * ui, 1), add(Nv * vi, 1),
-                add(Nphi * ui, 1), add(Nphi * vi, 1), interp)
+        return _rail_at_sections(Nw, Nv, Nphi, ui, vi) + (interp,)
 
     def wheel_kinematics(self, q, qd, z_offset, rail) -> WheelKinematics:
         w, wd, vv, vd, ph, phd, _ = rail
@@ -267,12 +266,16 @@ class VehicleTrackSystem:
                 steps = self.n_steps + np.arange(self.IRR_CHUNK)
                 x_c = self.x_c0 + self.V * (steps * self.dt)
                 x = (x_c[:, None] + self.x_wheel_rel[None, :]).ravel()
-                x = np.minimum(x, self.irregularity.spline.x_max) if self.V > 0 else x
+                spl = self.irregularity.spline
+                outside = ((x < spl.x_min) | (x > spl.x_max)).reshape(self.IRR_CHUNK, N_WHEELS).any(1)
+                self._irr_first_outside = int(np.argmax(outside)) if outside.any() else self.IRR_CHUNK
+                x = np.minimum(x, spl.x_max) if self.V > 0 else x
                 smp = self.irregularity.sample(x, np.tile(IS_LEFT, self.IRR_CHUNK))
                 self._irr_cache = [a.reshape(self.IRR_CHUNK, N_WHEELS) for a in
                                    (smp.r, smp.r_x, smp.r_xx, smp.y, smp.y_x, smp.c, smp.c_x, smp.c_xx)]
                 k = 0
-            self.irregularity.check_range(self.wheel_x())
+            if k >= self._irr_first_outside:             # a wheel has run past the irregularity's range
+                self.irregularity.check_range(self.wheel_x())
             s_r, s_rx, s_rxx, s_y, s_yx, s_c, s_cx, s_cxx = (a[k] for a in self._irr_cache)
         # inputs: first-order hold (sample + rate × elapsed time), so that a displacement input changes
         # continuously inside a communication step — a held (staircase) input would kick the stiff contact
@@ -285,12 +288,7 @@ class VehicleTrackSystem:
     def rail_forces(self, f: ContactForces, interp, dy) -> np.ndarray:
         """Generalised track load vector from the forces the wheels exert on the rails."""
         idx, Nw, Nv, Nphi = interp
-        add = np.add.reduce
-        Fz = -add(f.fz, 1)                                  # on the rail, down +
-        Fy = -add(f.fy, 1)
-        Mx = add(-dy * f.fz, 1) + self.sc.track.head_height * Fy     # M_x = Δy F_z - z F_y, z = -h
-        vals = Nw * Fz[:, None] + Nv * Fy[:, None] + Nphi * Mx[:, None]
-        return np.bincount(idx.ravel(), weights=vals.ravel(), minlength=self.track.n)
+        return _rail_load(f.fy, f.fz, dy, self.sc.track.head_height, idx, Nw, Nv, Nphi, self.track.n)
 
     def vehicle_load(self, f: ContactForces, geo, arm_signed) -> np.ndarray:
         gen = wheelset_generalised_forces(f, geo.radius, geo.x_lead, arm_signed, geo.delta)
@@ -355,7 +353,6 @@ class VehicleTrackSystem:
             f, geo, a_irr, extra = self._raw
             per_wheel, H = wheel_outputs(f, geo, self.static_load)
             per_wheel["a_irr"] = a_irr
-            per_wheel["penetration"] = f.penetration.max(1)
             self._last = {"wheel": per_wheel, "H": H, **extra}
         return self._last
 
@@ -373,3 +370,37 @@ def _copy_last(last: dict) -> dict:
     for k, v in last.items():
         out[k] = {kk: vv.copy() for kk, vv in v.items()} if isinstance(v, dict) else _copied(v)
     return out
+
+
+@kernel
+def _rail_at_sections(Nw, Nv, Nphi, ui, vi):
+    """Rail centre line w, ẇ, v, v̇, φ, φ̇ (8,) at the contact sections: shape-function rows (8, 10)
+    times the element DOFs u[idx], v[idx] (8, 10)."""
+    n, n_d = Nw.shape
+    w, wd, v, vd, ph, phd = (np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
+    for k in range(n):
+        for j in range(n_d):
+            w[k] += Nw[k, j] * ui[k, j]
+            wd[k] += Nw[k, j] * vi[k, j]
+            v[k] += Nv[k, j] * ui[k, j]
+            vd[k] += Nv[k, j] * vi[k, j]
+            ph[k] += Nphi[k, j] * ui[k, j]
+            phd[k] += Nphi[k, j] * vi[k, j]
+    return w, wd, v, vd, ph, phd
+
+
+@kernel
+def _rail_load(fy, fz, dy, head_height, idx, Nw, Nv, Nphi, n_dof):
+    """Generalised track load (n_dof,) from the forces (fy, fz) (8, 2) the rails exert on the wheels:
+    the rail takes −f at the contact, Δy from its centre line and h above it (M_x = Δy F_z − z F_y)."""
+    load = np.zeros(n_dof)
+    for k in range(fy.shape[0]):
+        Fz, Fy, Mx = 0.0, 0.0, 0.0
+        for z in range(fy.shape[1]):
+            Fz -= fz[k, z]                        # on the rail, down +
+            Fy -= fy[k, z]
+            Mx -= dy[k, z] * fz[k, z]
+        Mx += head_height * Fy
+        for j in range(Nw.shape[1]):
+            load[idx[k, j]] += Nw[k, j] * Fz + Nv[k, j] * Fy + Nphi[k, j] * Mx
+    return load

@@ -7,7 +7,11 @@ rail exerts on the wheel: ``Fx = -G c^2 C11 xi``, ``Fy = -G c^2 C22 eta - G c^3 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from .compiled import kernel
 
 # Kalker (1990), Three-dimensional elastic bodies in rolling contact, Table E.3 (via PHYSICS.md §5).
 # Rows: a/b = 0.1 ... 1.0, then b/a = 0.9 ... 0.1. Columns per coefficient: nu = 0, 0.25, 0.5.
@@ -139,3 +143,93 @@ def fastsim(xi, eta, spin, a, b, normal_force, G, friction, coeffs: KalkerCoeffi
         Fy += (py * dA).sum(1)
         Mz += ((x * py - y * px) * dA).sum(1)
     return Fx, Fy, Mz
+
+
+# ---- compiled per-contact kernels (numba when installed, see compiled.py) ------------------------
+@kernel
+def kalker_she_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, C33, G, friction, she):
+    """One contact: Kalker's linear forces, saturated by Shen–Hedrick–Elkins when ``she``.
+
+    Returns (Fx, Fy, Mz, kη) with kη = −∂Fy/∂η at fixed ξ and spin: SHE's directional tangent (1 − u/3)²
+    along the force and the secant F'/F across it (exact for the linear law: G c² C22). Zero for N ≤ 0.
+    """
+    if normal_force <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    c2 = a * b
+    c = math.sqrt(c2)
+    f22 = G * c2 * C22
+    f23 = G * c2 * c * C23
+    Fx = -G * c2 * C11 * xi
+    Fy = -f22 * eta - f23 * spin
+    Mz = f23 * eta - G * c2 * c2 * C33 * spin
+    if not she:
+        return Fx, Fy, Mz, f22
+    F2 = Fx * Fx + Fy * Fy
+    u = math.sqrt(F2) / max(friction * normal_force, 1e-12)
+    if u < 3.0:
+        sec = 1.0 - u / 3.0 + u * u / 27.0          # F'/F = 1 − u/3 + u²/27, u = F / μN
+        tan = (1.0 - u / 3.0) ** 2                  # dF'/dF
+    else:
+        sec = 1.0 / u
+        tan = 0.0
+    cos2 = Fy * Fy / F2 if F2 > 0.0 else 1.0
+    return Fx * sec, Fy * sec, Mz * sec, f22 * (tan * cos2 + sec * (1.0 - cos2))
+
+
+@kernel
+def lateral_creep_implicit(xi, spin, normal_force, a, b, C11, C22, C23, C33, G, friction, she,
+                           eta0, mobility, newton_iterations, bracket_iterations):
+    """Solve Fη = law(η0 + m Fη) per contact (the rail's creep damping taken implicitly).
+
+    ``mobility`` m [1/N] maps the creep force to the lateral creepage it induces through the rail's
+    response within the step. g(F) = F − law(η0 + m F) increases with F (g' = 1 + m kη ≥ 1) and changes
+    sign within |F| ≤ μN. Newton from the explicit force converges in two or three steps (one for the
+    linear law); near saturation (flat law, steep stick) it may not, and then the root is bracketed in
+    [−μN, μN] and found by the Illinois variant of regula falsi (Dowell & Jarratt, BIT 11 (1971) 168–174).
+    Arrays of one shape over the contacts; returns (Fξ, Fη, Ms, η) at the solution.
+    """
+    shape = eta0.shape
+    Fxi, Feta, Ms, eta = np.zeros(shape), np.zeros(shape), np.zeros(shape), eta0.copy()
+    for i in np.ndindex(shape):
+        N = normal_force[i]
+        if N <= 0.0:
+            continue
+        ai, bi, c11, c22, c23, c33 = a[i], b[i], C11[i], C22[i], C23[i], C33[i]
+        x, s, e0, m = xi[i], spin[i], eta0[i], mobility[i]
+
+        def lateral(e):                        # (Fη, kη) at creepage e
+            r = kalker_she_contact(x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, she)
+            return r[1], r[3]
+
+        bound = friction * N * (1.0 + 1e-9) + 1e-6
+        F = lateral(e0)[0]
+        converged = False
+        for _ in range(newton_iterations):
+            Fy, k = lateral(e0 + m * F)
+            step = (F - Fy) / (1.0 + m * k)
+            F -= step
+            if abs(step) <= 1e-4 * bound:      # quadratic convergence: the error left is ~1e-6 of this
+                converged = True
+                break
+        if she and not converged:
+            tol = 1e-7 * bound + 1e-6
+            lo, hi = -bound, bound
+            g_lo = lo - lateral(e0 + m * lo)[0]
+            g_hi = hi - lateral(e0 + m * hi)[0]
+            F = hi
+            for _ in range(bracket_iterations):
+                den = g_hi - g_lo
+                c = hi - g_hi * (hi - lo) / den if den != 0.0 else 0.5 * (lo + hi)
+                g_c = c - lateral(e0 + m * c)[0]
+                if g_c * g_hi > 0.0:            # root between lo and c: Illinois halves the kept end
+                    g_lo *= 0.5
+                else:
+                    lo, g_lo = hi, g_hi
+                hi, g_hi = c, g_c
+                F = hi
+                if abs(g_hi) <= tol:
+                    break
+        e = e0 + m * F
+        r = kalker_she_contact(x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, she)
+        Fxi[i], Feta[i], Ms[i], eta[i] = r[0], F, r[2], e
+    return Fxi, Feta, Ms, eta

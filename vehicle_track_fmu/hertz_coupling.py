@@ -24,9 +24,12 @@ third law holds exactly). The wheel's own creep damping stays explicit (wheelset
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
+
+from .compiled import kernel
 
 from .config import Scenario
 from .coupled_system import VehicleTrackSystem
@@ -115,14 +118,6 @@ class HertzCoupledModel(VehicleTrackSystem):
         self.G_cc_stack = np.stack(G_cc)                      # (types, 10, 10)
         self._rows = np.arange(self.G_local_stack.shape[1])
 
-    def _tangent_vectors(self, geo, dy, interp):
-        """B (8, 2, 10): velocity of each zone's rail contact point along its tangent t, as rows over the
-        10 DOFs of the rail element under the wheel (head lateral v + h φ, contact vertical w + Δy φ)."""
-        _, Nw, Nv, Nphi = interp
-        lat = (Nv + self.sc.track.head_height * Nphi)[:, None, :]
-        vert = Nw[:, None, :] + dy[:, :, None] * Nphi[:, None, :]
-        return (SIGMA[:, None, None] * np.cos(geo.delta)[:, :, None]) * lat + np.sin(geo.delta)[:, :, None] * vert
-
     def step(self):
         dt = self.dt
         prof = self.profile
@@ -170,9 +165,8 @@ class HertzCoupledModel(VehicleTrackSystem):
         stable, including in saturation, where any linearisation left explicit chatters. Corrects f in
         place; wheel and rail receive equal and opposite forces.
         """
-        ga, dt, n, tr = self.track_stepper, self.dt, self.track.n, self.track
-        idx = interp[0]
-        B = self._tangent_vectors(geo, dy, interp)                       # (8, 2, 10)
+        ga, dt, tr = self.track_stepper, self.dt, self.track
+        idx, Nw, Nv, Nphi = interp
         gdc = ga.gamma * dt * ga.c0
         u_hat = u_i + dt * v_i + dt * dt * (0.5 - ga.beta) * a_i        # Newmark's known parts at the
         v_tilde = v_i + dt * (1 - ga.gamma) * a_i                        # contact DOFs
@@ -180,70 +174,76 @@ class HertzCoupledModel(VehicleTrackSystem):
         load = self.rail_forces(f, interp, dy)             # normal forces only: f carries no creep yet
         u_star = ga.solve(ga.rhs(self.u, self.v, self.acc, load))
         etype = self.rail_index * tr.epb + ((idx[:, 0] % tr.block) % tr.rail_block) // NODE_DOF
-        GBt = self.G_cc_stack[etype] @ B.transpose(0, 2, 1)              # (8, 10, 2)
-        S = np.einsum("wzk,wkz->wz", B, GBt)                             # bᵀ K_eff⁻¹ b per zone
-        mob = (1 - ga.af) * gdc * S                                      # m [m/s per N]
-        vt_star = (B @ (v_tilde + gdc * (u_star[idx] - u_hat))[:, :, None])[:, :, 0]
-        vt_pred = (B @ v_pred[:, :, None])[:, :, 0]
         V = max(self.V, V_MIN)
-        on = f.N > 0
-        # g(F) = F − Fη_law(η(F)), η(F) = η_pred + (v_t,pred − v_t* + m F)/V, increases with F (g' = 1 +
-        # m·(−∂Fη/∂η)/V ≥ 1) and changes sign within |F| ≤ μN (SHE and FASTSIM are bounded by μN). Newton
-        # from the explicit force converges in two steps away from saturation (the linear law: one); near
-        # saturation (flat law, steep stick) it can fail, and then the root is bracketed and found by the
-        # Illinois variant of regula falsi (Dowell & Jarratt, BIT 11 (1971) 168–174).
-        eta0 = f.eta + (vt_pred - vt_star) / V
-
-        law = self.creep.lateral_law(f.xi, f.spin, f.N, f.a, f.b, geo.const_tuple)
-        mob_V = mob / V
-
-        def g(F):
-            return F - law(eta0 + mob_V * F)
-
-        bound = self.sc.friction * f.N * (1 + 1e-9) + 1e-6
-        tol = 1e-7 * bound + 1e-6                          # N (≈ 2 mN at 60 kN)
-        Fe = None
-        if law.with_slope is not None:
-            # Newton from the explicit force: three steps suffice unless a contact is near saturation
-            Fe = law(eta0)
-            small = 1e-4 * bound
-            for _ in range(self.NEWTON_ITERATIONS):
-                Fy, slope = law.with_slope(eta0 + mob_V * Fe)
-                step = (Fe - Fy) / (1 + mob_V * slope)
-                Fe = Fe - step
-                # quadratic convergence (measured: errors 100 N → 0.07 N → 4e-8 N): once a step is below
-                # 1e-4 μN the error left is ~1e-6 of that step, far below tol
-                if np.all(np.abs(step) <= small):
-                    break
-            if self.creep.law == "kalker-linear" or np.all(np.abs(step) <= small):
-                Fe = np.where(on, Fe, 0.0)
-            else:
-                Fe = None
-        if Fe is None:
-            a_, b_ = -bound, bound
-            g_a, g_b = g(a_), g(b_)
-            for _ in range(self.CREEP_ITERATIONS):
-                den = g_b - g_a
-                c_ = np.where(den != 0, b_ - g_b * (b_ - a_) / np.where(den != 0, den, 1.0), 0.5 * (a_ + b_))
-                g_c = g(c_)
-                same = g_c * g_b > 0                       # root lies between a_ and c_
-                g_a = np.where(same, 0.5 * g_a, g_b)       # Illinois: halve the retained end's value
-                a_ = np.where(same, a_, b_)
-                b_, g_b = c_, g_c
-                if np.all(np.abs(g_b) <= tol):
-                    break
-            Fe = np.where(on, b_, 0.0)
-        eta = eta0 + mob * Fe / V
-        f.Fxi, _, f.Ms = law.full(eta)
-        f.Feta = np.where(on, Fe, 0.0)
-        f.eta = eta
+        B, mobility, eta0 = _rail_tangent_response(
+            geo.delta, dy, Nw, Nv, Nphi, self.sc.track.head_height, self.G_cc_stack, etype,
+            u_star[idx], u_hat, v_tilde, v_pred, f.eta, (1 - ga.af) * gdc, gdc, V)
+        f.Fxi, f.Feta, f.Ms, f.eta = self.creep.lateral_implicit(
+            f.xi, f.spin, f.N, f.a, f.b, geo.const_tuple, eta0, mobility,
+            self.NEWTON_ITERATIONS, self.CREEP_ITERATIONS)
         # the rail takes −Fη along t: local correction of the solution and of the load vector
-        w = (1 - ga.af) * f.Feta
-        corr = (self.G_local_stack[etype] @ (B.transpose(0, 2, 1) @ w[:, :, None]))[:, :, 0]
-        rows = ((idx[:, 0] // tr.block) * tr.block + self.G_row0)[:, None] + self._rows
-        u1 = u_star - np.bincount(rows.ravel(), weights=corr.ravel(), minlength=n)[:n]
-        load -= np.bincount(idx.ravel(), weights=(f.Feta[:, None, :] @ B)[:, 0].ravel(), minlength=n)
+        row0 = (idx[:, 0] // tr.block) * tr.block + self.G_row0
+        u1 = _apply_rail_creep(u_star, load, f.Feta, B, self.G_local_stack, etype, row0, idx, 1 - ga.af)
         v1, a1 = ga.finish(self.u, self.v, self.acc, u1, load)
         f.fx, f.fy, f.fz = resolve_forces(f.N, f.Fxi, f.Feta, f.Ms, geo.delta)
         self.u, self.v, self.acc = u1, v1, a1
 
+
+
+@kernel
+def _rail_tangent_response(delta, dy, Nw, Nv, Nphi, head_height, G_cc_stack, etype, u_star, u_hat, v_tilde,
+                           v_pred, eta_pred, mobility_factor, gdc, V):
+    """Per contact: the rail element row b along the contact tangent t, the creepage mobility and η0.
+
+    b (8, 2, 10) maps the 10 DOFs of the rail element under the wheel to the velocity of the rail contact
+    point along t = (0, σ cos δ, sin δ) (head lateral v + h φ, contact vertical w + Δy φ). The rail head
+    velocity after the step is affine in the creep force Fη on it: v_t = v_t* − m Fη with
+    m = (1 − αf) γΔt c0 · bᵀ K_eff⁻¹ b (element block of K_eff⁻¹); η = η0 + (m / V) Fη with
+    η0 = η_pred + (v_t,pred − v_t*) / V. Returns (b, m / V, η0).
+    """
+    n_w, n_z = delta.shape
+    n_d = Nw.shape[1]
+    B = np.empty((n_w, n_z, n_d))
+    mobility, eta0 = np.empty((n_w, n_z)), np.empty((n_w, n_z))
+    for w in range(n_w):
+        G = G_cc_stack[etype[w]]
+        for z in range(n_z):
+            sc, cc = SIGMA[w] * math.cos(delta[w, z]), math.sin(delta[w, z])
+            for k in range(n_d):
+                B[w, z, k] = sc * (Nv[w, k] + head_height * Nphi[w, k]) + cc * (Nw[w, k] + dy[w, z] * Nphi[w, k])
+            S = 0.0
+            vt_star = 0.0
+            vt_pred = 0.0
+            for k in range(n_d):
+                Gb = 0.0
+                for j in range(n_d):
+                    Gb += G[k, j] * B[w, z, j]
+                S += B[w, z, k] * Gb
+                vt_star += B[w, z, k] * (v_tilde[w, k] + gdc * (u_star[w, k] - u_hat[w, k]))
+                vt_pred += B[w, z, k] * v_pred[w, k]
+            mobility[w, z] = mobility_factor * S / V
+            eta0[w, z] = eta_pred[w, z] + (vt_pred - vt_star) / V
+    return B, mobility, eta0
+
+
+@kernel
+def _apply_rail_creep(u_star, load, Feta, B, G_local_stack, etype, row0, idx, one_minus_af):
+    """The rail's share −Fη b of the creep forces: u1 = u* − (1 − αf) K_eff⁻¹ Σ Fη b from the local
+    columns of K_eff⁻¹ (rows row0 … of the element type), and the same forces into ``load`` (both in
+    place); returns u1."""
+    u1 = u_star
+    n = u1.size
+    n_w, n_z, n_d = B.shape
+    for w in range(n_w):
+        G = G_local_stack[etype[w]]
+        for j in range(n_d):
+            bj = 0.0
+            for z in range(n_z):
+                bj += Feta[w, z] * B[w, z, j]
+            load[idx[w, j]] -= bj
+            c = one_minus_af * bj
+            for r in range(G.shape[0]):
+                row = row0[w] + r
+                if 0 <= row < n:
+                    u1[row] -= G[r, j] * c
+    return u1

@@ -30,6 +30,7 @@ from scipy.linalg import cholesky_banded
 from scipy.linalg.lapack import dpbtrs
 from scipy.sparse.linalg import splu
 
+from .compiled import kernel
 from .config import TrackParams
 
 NODE_DOF = 5               # w, w', v, v', phi
@@ -84,11 +85,10 @@ class Track:
         rows, cols, kv, cv, mv = [], [], [], [], []
 
         def add(dofs, Ke=None, Ce=None, Me=None):
-            dofs = np.asarray(dofs)
-            r, c = np.meshgrid(dofs, dofs, indexing="ij")
-            rows.append(r.ravel())
-            cols.append(c.ravel())
-            z = np.zeros(r.size)
+            dofs = np.asarray(dofs).ravel()
+            rows.append(np.repeat(dofs, dofs.size))          # element matrix rows, row-major
+            cols.append(np.tile(dofs, dofs.size))
+            z = np.zeros(dofs.size ** 2)
             kv.append(z if Ke is None else np.asarray(Ke).ravel())
             cv.append(z if Ce is None else np.asarray(Ce).ravel())
             mv.append(z if Me is None else np.asarray(Me).ravel())
@@ -150,15 +150,8 @@ class Track:
         x_local: contact positions measured from the rear end of the window [m]; rail: 0 left, 1 right.
         Returns idx, Nw, Nv, Nphi with e.g. w(x) = (Nw * u[idx]).sum(1).
         """
-        s = x_local / self.h
-        node = np.minimum(np.maximum(s.astype(int), 0), self.nodes_per_rail - 2)
-        xi = s - node
-        powers = np.empty((xi.size, 4))                    # [1, ξ, ξ², ξ³] (np.stack is slow on small arrays)
-        powers[:, 0] = 1.0
-        powers[:, 1] = xi
-        powers[:, 2] = xi * xi
-        powers[:, 3] = powers[:, 2] * xi
-        N = (powers @ self._shape_coefficients).reshape(-1, 3, 10)
+        node, N = _shape_functions(np.asarray(x_local, float), self.h, self.nodes_per_rail,
+                                   self._shape_coefficients)
         key = (node.tobytes(), np.asarray(rail).tobytes())
         idx = self._idx_cache.get(key)                      # the elements change every few steps only
         if idx is None:
@@ -171,7 +164,7 @@ class Track:
             if len(self._idx_cache) > 4096:
                 self._idx_cache.clear()
             self._idx_cache[key] = idx
-        return idx, N[:, 0], N[:, 1], N[:, 2]
+        return idx, N[0], N[1], N[2]
 
     def static_solver(self):
         return splu(self.K.tocsc())
@@ -300,3 +293,25 @@ class GeneralizedAlphaTrack:
             e[d] = 1.0
             G[:, j] = self.solve(e)[start:stop]
         return start - bay * tr.block, G
+
+
+@kernel
+def _shape_functions(x_local, h, nodes_per_rail, coefficients):
+    """Element (first node) and shape-function rows N (3, n, 10) — w, v, φ — at positions x_local (n,)
+    [m]: polynomials in ξ = x/h − node with the coefficients (4, 30) of [1, ξ, ξ², ξ³]."""
+    n = x_local.size
+    node = np.empty(n, np.int64)
+    N = np.empty((3, n, 10))
+    for k in range(n):
+        s = x_local[k] / h
+        e = min(max(int(s), 0), nodes_per_rail - 2) if s > 0.0 else 0
+        xi = s - e
+        node[k] = e
+        p1, p2 = xi, xi * xi
+        p3 = p2 * xi
+        for f in range(3):
+            for j in range(10):
+                c = f * 10 + j
+                N[f, k, j] = (coefficients[0, c] + p1 * coefficients[1, c] + p2 * coefficients[2, c]
+                              + p3 * coefficients[3, c])
+    return node, N

@@ -13,11 +13,14 @@ Forces on the wheel: ``N n + F_ξ x + F_η t``, moment ``M_s n_K``; the rail rec
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .creep import KalkerCoefficients, fastsim, kalker_linear, shen_hedrick_elkins
+from .compiled import kernel
+
+from .creep import KalkerCoefficients, fastsim, kalker_linear, lateral_creep_implicit, shen_hedrick_elkins
 
 N_WHEELS = 8
 WHEELSET_OF_WHEEL = np.repeat(np.arange(4), 2)
@@ -56,60 +59,43 @@ class CreepModel:
         on = N > 0
         return np.where(on, Fx, 0.0), np.where(on, Fy, 0.0), np.where(on, Mz, 0.0)
 
-    def lateral_law(self, xi, spin, N, a, b, coeffs):
-        """η ↦ lateral creep force Fη at fixed ξ, spin and N (constants hoisted for the implicit solve).
+    def lateral_implicit(self, xi, spin, N, a, b, coeffs, eta0, mobility, newton_iterations=3,
+                         bracket_iterations=12):
+        """Creep forces with the lateral creepage implicit: Fη = law(η0 + m Fη) per contact.
 
-        ``law.full(eta)`` returns (Fξ, Fη, Ms) at the final η without recomputing the constants.
+        ``m`` [1/N] (``mobility``) is the lateral creepage that a unit creep force induces through the
+        rail's response within the step. Kalker/SHE: a compiled Newton solve per contact
+        (:func:`creep.lateral_creep_implicit`). FASTSIM: the root of g(F) = F − law(η0 + m F), which
+        increases with F and changes sign within |F| ≤ μN, by the Illinois variant of regula falsi
+        (Dowell & Jarratt, BIT 11 (1971) 168–174) on all contacts at once. Returns (Fξ, Fη, Ms, η).
         """
-        if self.law.startswith("fastsim"):
-            def law(eta):
-                return self.forces(xi, eta, spin, N, a, b, coeffs)[1]
-            law.full = lambda eta: self.forces(xi, eta, spin, N, a, b, coeffs)
-            law.with_slope = None
-            return law
-        G, mu = self.shear_modulus, self.friction
-        C11, C22, C23, C33 = coeffs
-        c2 = a * b
-        c = np.sqrt(c2)
-        f22, f23 = G * c2 * C22, G * c2 * c * C23
-        spin_part = f23 * spin
-        on = np.where(N > 0, 1.0, 0.0)
-        Fx_l = -G * c2 * C11 * xi * on
-        Mz_spin = -G * c2 * c2 * C33 * spin
-        Fx2 = Fx_l * Fx_l
-        inv_limit = 1.0 / np.maximum(mu * N, 1e-12)
-        she = self.law == "kalker-she"
+        if not self.law.startswith("fastsim"):
+            C11, C22, C23, C33 = coeffs
+            return lateral_creep_implicit(xi, spin, N, a, b, C11, C22, C23, C33, self.shear_modulus,
+                                          self.friction, self.law == "kalker-she", eta0, mobility,
+                                          newton_iterations, bracket_iterations)
 
-        def scale(Fy_l):
-            if not she:
-                return on
-            u = np.sqrt(Fx2 + Fy_l * Fy_l) * inv_limit
-            return np.where(u < 3, 1 - u / 3 + u * u / 27, 1.0 / np.maximum(u, 3.0)) * on   # SHE: F'/F
+        def law(F):
+            return self.forces(xi, eta0 + mobility * F, spin, N, a, b, coeffs)[1]
 
-        def law(eta):
-            Fy_l = -f22 * eta - spin_part
-            return Fy_l * scale(Fy_l)
-
-        def with_slope(eta):
-            """(Fη, −∂Fη/∂η): SHE's directional tangent, (1 − u/3)² along the force, secant across."""
-            Fy_l = -f22 * eta - spin_part
-            if not she:
-                return Fy_l * on, f22 * on
-            F2 = Fx2 + Fy_l * Fy_l
-            u = np.sqrt(F2) * inv_limit
-            low = u < 3
-            sec = np.where(low, 1 - u / 3 + u * u / 27, 1.0 / np.maximum(u, 3.0))
-            tan = np.where(low, (1 - u / 3) ** 2, 0.0)
-            cos2 = np.where(F2 > 0, Fy_l * Fy_l / np.where(F2 > 0, F2, 1.0), 1.0)
-            return Fy_l * sec * on, f22 * (tan * cos2 + sec * (1 - cos2)) * on
-
-        def full(eta):
-            Fy_l = -f22 * eta - spin_part
-            k = scale(Fy_l)
-            return Fx_l * k, Fy_l * k, (f23 * eta + Mz_spin) * k
-        law.full = full
-        law.with_slope = with_slope
-        return law
+        bound = self.friction * N * (1 + 1e-9) + 1e-6
+        tol = 1e-7 * bound + 1e-6                          # N (≈ 2 mN at 60 kN)
+        lo, hi = -bound, bound
+        g_lo, g_hi = lo - law(lo), hi - law(hi)
+        for _ in range(bracket_iterations):
+            den = g_hi - g_lo
+            c = np.where(den != 0, hi - g_hi * (hi - lo) / np.where(den != 0, den, 1.0), 0.5 * (lo + hi))
+            g_c = c - law(c)
+            same = g_c * g_hi > 0                          # root lies between lo and c
+            g_lo = np.where(same, 0.5 * g_lo, g_hi)        # Illinois: halve the retained end's value
+            lo = np.where(same, lo, hi)
+            hi, g_hi = c, g_c
+            if np.all(np.abs(g_hi) <= tol):
+                break
+        Feta = np.where(N > 0, hi, 0.0)
+        eta = eta0 + mobility * Feta
+        Fxi, _, Ms = self.forces(xi, eta, spin, N, a, b, coeffs)
+        return Fxi, Feta, Ms, eta
 
 
 @dataclass
@@ -144,27 +130,44 @@ def creepages(kin: WheelKinematics, radius, delta, R0: float, arm_signed, irr_ra
     are V ∂y_irr/∂x and V ∂r/∂x at the contact [m/s]; rail velocities of the contact point on the
     head, lateral (8,) and vertical (8, 2), include the rail's torsion. Ω = -V/R0 + β̇ about the axle.
     """
-    V = max(kin.speed, V_MIN)
-    sig = SIGMA[:, None]
-    Omega = -kin.speed / R0 + kin.spind[:, None]
-    v_x = kin.speed + Omega * radius - kin.yawd[:, None] * arm_signed
-    v_y = (kin.yd[:, None] - kin.rolld[:, None] * radius + Omega * radius * kin.yaw[:, None]
-           - (rail_head_vd[:, None] + irr_rate_y[:, None]))
-    v_z = kin.zd[:, None] + kin.rolld[:, None] * arm_signed - (rail_contact_wd - irr_rate_z[:, None])
-    xi = v_x / V
-    eta = (v_y * sig * np.cos(delta) + v_z * np.sin(delta)) / V
-    # n_K = x × t = (0, -sin δ, σ cos δ); ω_wheel = (roll rate, Ω, yaw rate); rail rotation neglected
-    spin = (-Omega * np.sin(delta) + kin.yawd[:, None] * sig * np.cos(delta)) / V
+    return _creepages(kin.speed, max(kin.speed, V_MIN), R0, kin.yd, kin.zd, kin.rolld, kin.spind, kin.yaw,
+                      kin.yawd, radius, delta, arm_signed, irr_rate_y, irr_rate_z, rail_head_vd, rail_contact_wd)
+
+
+@kernel
+def _creepages(speed, V, R0, yd, zd, rolld, spind, yaw, yawd, radius, delta, arm_signed, irr_rate_y,
+               irr_rate_z, rail_head_vd, rail_contact_wd):
+    n_w, n_z = radius.shape
+    xi, eta, spin = np.empty((n_w, n_z)), np.empty((n_w, n_z)), np.empty((n_w, n_z))
+    for w in range(n_w):
+        sig = SIGMA[w]
+        Omega = -speed / R0 + spind[w]                      # wheel angular velocity about the axle
+        for z in range(n_z):
+            r, arm = radius[w, z], arm_signed[w, z]
+            sd, cd = math.sin(delta[w, z]), math.cos(delta[w, z])
+            # velocity of the wheel's contact point relative to the rail's (track frame, z down)
+            v_x = speed + Omega * r - yawd[w] * arm
+            v_y = yd[w] - rolld[w] * r + Omega * r * yaw[w] - (rail_head_vd[w] + irr_rate_y[w])
+            v_z = zd[w] + rolld[w] * arm - (rail_contact_wd[w, z] - irr_rate_z[w])
+            xi[w, z] = v_x / V
+            eta[w, z] = (v_y * sig * cd + v_z * sd) / V
+            # n_K = x × t = (0, -sin δ, σ cos δ); ω_wheel = (roll rate, Ω, yaw rate); rail rotation neglected
+            spin[w, z] = (-Omega * sd + yawd[w] * sig * cd) / V
     return xi, eta, spin
 
 
+@kernel
 def resolve_forces(N, Fxi, Feta, Ms, delta):
-    """Track-frame forces on the wheel from normal force and creep forces (arrays (8, 2))."""
-    sig = SIGMA[:, None]
-    s, c = np.sin(delta), np.cos(delta)
-    fx = Fxi
-    fy = sig * (N * s + Feta * c)
-    fz = -N * c + Feta * s
+    """Track-frame forces (fx, fy, fz) on the wheel from normal force and creep forces (arrays (8, 2)):
+    N n + Fξ x + Fη t with n = (0, σ sin δ, −cos δ), t = (0, σ cos δ, sin δ)."""
+    n_w, n_z = N.shape
+    fx, fy, fz = np.empty((n_w, n_z)), np.empty((n_w, n_z)), np.empty((n_w, n_z))
+    for w in range(n_w):
+        for z in range(n_z):
+            s, c = math.sin(delta[w, z]), math.cos(delta[w, z])
+            fx[w, z] = Fxi[w, z]
+            fy[w, z] = SIGMA[w] * (N[w, z] * s + Feta[w, z] * c)
+            fz[w, z] = -N[w, z] * c + Feta[w, z] * s
     return fx, fy, fz
 
 
@@ -174,29 +177,59 @@ def wheelset_generalised_forces(f: ContactForces, radius, x_lead, arm_signed, de
     Moments of the contact forces about the wheelset centre, with the contact at
     r_c = (x_lead, arm, radius) (z down): M = r_c × f, plus the spin moment M_s n_K.
     """
-    r = radius
-    Fy, Fz = f.fy, f.fz
-    comp = np.empty((5,) + Fy.shape)
-    comp[0], comp[1] = Fy, Fz
-    comp[2] = arm_signed * Fz - r * Fy                                     # roll
-    comp[3] = r * f.fx - x_lead * Fz - f.Ms * np.sin(delta)                # spin
-    comp[4] = x_lead * Fy - arm_signed * f.fx + f.Ms * SIGMA[:, None] * np.cos(delta)   # yaw
-    return comp.reshape(5, 4, 4).sum(axis=2).T                             # (4 wheelsets, 5)
+    return _wheelset_generalised_forces(f.fx, f.fy, f.fz, f.Ms, radius, x_lead, arm_signed, delta)
+
+
+@kernel
+def _wheelset_generalised_forces(fx, fy, fz, Ms, radius, x_lead, arm_signed, delta):
+    gen = np.zeros((fx.shape[0] // 2, 5))
+    for w in range(fx.shape[0]):
+        ws = w // 2
+        for z in range(fx.shape[1]):
+            r, arm, xl = radius[w, z], arm_signed[w, z], x_lead[w, z]
+            gen[ws, 0] += fy[w, z]
+            gen[ws, 1] += fz[w, z]
+            gen[ws, 2] += arm * fz[w, z] - r * fy[w, z]                                       # roll
+            gen[ws, 3] += r * fx[w, z] - xl * fz[w, z] - Ms[w, z] * math.sin(delta[w, z])      # spin
+            gen[ws, 4] += xl * fy[w, z] - arm * fx[w, z] + Ms[w, z] * SIGMA[w] * math.cos(delta[w, z])  # yaw
+    return gen
+
+
+WHEEL_OUTPUT_KEYS = ("Q", "Y", "YQ", "dQQ", "s_rail", "delta", "jump", "e_wheel", "N", "radius", "xi", "eta",
+                     "spin", "Fx", "Fy", "two_point", "penetration")
 
 
 def wheel_outputs(f: ContactForces, geo, static_load: float):
-    """Q, Y, Y/Q, ΔQ/Q, s_rail, δ, jump per wheel (8,), and H per wheelset (4,)."""
-    add = np.add.reduce                          # (ndarray.sum goes through a Python wrapper)
-    Q = -add(f.fz, 1)
-    Y = add(SIGMA[:, None] * f.fy, 1)
-    main = np.argmax(f.N, axis=1)
-    rows = np.arange(N_WHEELS)
-    N = add(f.N, 1)
-    jump = (N <= 0).astype(float)
-    YQ = np.where(Q > 1.0, Y / np.where(Q > 1.0, Q, 1.0), 0.0)
-    H = add((-add(f.fy, 1)).reshape(4, 2), 1)
-    return {"Q": Q, "Y": Y, "YQ": YQ, "dQQ": (static_load - Q) / static_load,
-            "s_rail": geo.s_rail[rows, main], "delta": geo.delta[rows, main], "jump": jump,
-            "e_wheel": geo.e_wheel[rows, main], "N": N, "radius": geo.radius[rows, main],
-            "xi": f.xi[rows, main], "eta": f.eta[rows, main], "spin": f.spin[rows, main],
-            "Fx": add(f.Fxi, 1), "Fy": add(f.Feta, 1), "two_point": (f.N > 0).all(1).astype(float)}, H
+    """Q, Y, Y/Q, ΔQ/Q, s_rail, δ, jump, … per wheel (8,) (keys WHEEL_OUTPUT_KEYS), and H per wheelset (4,)."""
+    table, H = _wheel_outputs(f.N, f.fy, f.fz, f.Fxi, f.Feta, f.xi, f.eta, f.spin, f.penetration, geo.s_rail,
+                              geo.e_wheel, geo.delta, geo.radius, static_load)
+    return dict(zip(WHEEL_OUTPUT_KEYS, table)), H
+
+
+@kernel
+def _wheel_outputs(N, fy, fz, Fxi, Feta, xi, eta, spin, penetration, s_rail, e_wheel, delta, radius, static_load):
+    n_w, n_z = N.shape
+    out = np.zeros((17, n_w))
+    H = np.zeros(n_w // 2)
+    for w in range(n_w):
+        main = 1 if N[w, 1] > N[w, 0] else 0        # the zone carrying the larger normal force
+        Q, Y, Nw = 0.0, 0.0, 0.0
+        pen = penetration[w, 0]
+        for z in range(n_z):
+            Q -= fz[w, z]
+            Y += SIGMA[w] * fy[w, z]
+            Nw += N[w, z]
+            H[w // 2] -= fy[w, z]
+            out[13, w] += Fxi[w, z]
+            out[14, w] += Feta[w, z]
+            pen = max(pen, penetration[w, z])
+        out[0, w], out[1, w] = Q, Y
+        out[2, w] = Y / Q if Q > 1.0 else 0.0
+        out[3, w] = (static_load - Q) / static_load
+        out[4, w], out[5, w] = s_rail[w, main], delta[w, main]
+        out[6, w] = 1.0 if Nw <= 0.0 else 0.0
+        out[7, w], out[8, w], out[9, w] = e_wheel[w, main], Nw, radius[w, main]
+        out[10, w], out[11, w], out[12, w] = xi[w, main], eta[w, main], spin[w, main]
+        out[15, w] = 1.0 if (N[w, 0] > 0.0 and N[w, 1] > 0.0) else 0.0
+        out[16, w] = pen
+    return out, H
