@@ -31,6 +31,20 @@ def test_example1_short(tmp_path):
         assert (tmp_path / f).stat().st_size > 0
 
 
+def test_example2_short(tmp_path):
+    """3 s of example 2 (constraint model): the 3-D head raises the force spectrum above 60 Hz and
+    widens the trochoid, without contact chatter (no jumps, no force spikes at any wheel)."""
+    s = studies.example2(tmp_path, distance_m=170, hertz=False)
+    c = s["constraint_3d_vs_2d"]
+    assert c["Q_power_above_60Hz_db"] > 3.0
+    assert c["trochoid_range_ratio_L"] > 1.2
+    assert abs(c["Q_power_2_60Hz_db"]) < 3.0            # the long waves act as in 2-D
+    w3 = s["all_wheels"]["constraint_3d"]
+    assert w3["jump_samples"] == 0 and w3["min_Q"] > 0.2 * studies.STATIC_Q_N
+    assert abs(c["peak_Q_all_wheels_rel"]) < 0.15
+    assert (tmp_path / "summary.json").stat().st_size > 0
+
+
 def test_example3_small_map(tmp_path):
     s = studies.example3(tmp_path, sigmas=[0.002, math.inf], depths=[0.0005, 0.002])
     jump = {(g["sigma_m"], g["depth_m"]): g["jump"] for g in s["grid"]}

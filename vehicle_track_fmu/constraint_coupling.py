@@ -237,10 +237,8 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         u_star = ga.solve(ga.rhs(self.u, self.v, self.acc))            # no load at t_{n+1} but contacts
         t2 = time.perf_counter() if prof else 0.0
         Jw, Jr = self._interface_rows(geo, arm_signed, dy, interp)
-        dq = (q_star - q_pred)[self.wheel_dofs]                        # (8, 5)
-        du = u_star[idx] - u_pred                                       # (8, 10)
-        e = (Jw @ dq[:, None, :, None])[..., 0] - (Jr @ du[:, None, :, None])[..., 0]   # (8, 2, 4)
-        e = e.reshape(N_CONTACTS, 4)
+        # relative motion of the contact points in the free motion, from the prediction: (16, 4)
+        e = _relative_motion(Jw, Jr, q_star - q_pred, self.wheel_dofs, u_star, idx, u_pred)
         g_n = (gap * np.cos(geo.delta)).ravel()                         # normal gap at the prediction
         P = gam / (beta * dt * max(self.V, V_MIN))                      # displacement → creepage
         active = self.active.ravel() | (g_n <= 0.0)
@@ -254,7 +252,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
             q1 = q_star + (1 - af) * (self.Kv_ws @ gen_ws)
             u1 = u_star + (1 - af) * ga.solve(load)
             # the open contacts' gaps after the step (linearised at the prediction)
-            gap_after = _normal_gaps(g_n, Jw, Jr, q1 - q_pred, self.wheel_dofs, u1, idx, u_pred)
+            gap_after = g_n + _relative_motion(Jw, Jr, q1 - q_pred, self.wheel_dofs, u1, idx, u_pred)[:, N]
             pulling = active & (lam[:, N] < 0.0)
             closing = ~active & (gap_after < -GAP_TOLERANCE) & (not opening_only)
             violated = np.nonzero(pulling | closing)[0]
@@ -474,19 +472,21 @@ def _contact_loads(Jw, Jr, lam, idx, n_track):
 
 
 @kernel
-def _normal_gaps(g_n, Jw, Jr, dq, wheel_dofs, u1, idx, u_pred):
-    """Normal gaps (16,) after the step, linearised at the prediction: g + Jn_w Δq − Jn_r Δu."""
+def _relative_motion(Jw, Jr, dq, wheel_dofs, u, idx, u_pred):
+    """J ΔX (16, 4): motion of each wheel's contact point relative to the rail's along x, t, n, n_K
+    from the prediction — wheelset Δq (over the vehicle DOFs) and rail u[idx] − u_pred."""
     n_w, n_z = Jw.shape[0], Jw.shape[1]
-    gap = np.empty(n_w * n_z)
+    rel = np.zeros((n_w * n_z, 4))
     for w in range(n_w):
         for z in range(n_z):
-            g = g_n[w * n_z + z]
-            for kk in range(5):
-                g += Jw[w, z, N, kk] * dq[wheel_dofs[w, kk]]
-            for kk in range(Jr.shape[3]):
-                g -= Jr[w, z, N, kk] * (u1[idx[w, kk]] - u_pred[w, kk])
-            gap[w * n_z + z] = g
-    return gap
+            for d in range(4):
+                g = 0.0
+                for kk in range(5):
+                    g += Jw[w, z, d, kk] * dq[wheel_dofs[w, kk]]
+                for kk in range(Jr.shape[3]):
+                    g -= Jr[w, z, d, kk] * (u[idx[w, kk]] - u_pred[w, kk])
+                rel[w * n_z + z, d] = g
+    return rel
 
 
 @kernel

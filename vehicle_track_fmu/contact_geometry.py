@@ -17,6 +17,7 @@ contact law decides which carry load (Hertz: every zone with penetration; constr
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -114,23 +115,12 @@ class ContactGeometry:
         n = de.size
         phi = np.zeros(n) if phi is None else np.broadcast_to(np.asarray(phi, float), (n,))
         psi = np.zeros(n) if psi is None else np.broadcast_to(np.asarray(psi, float), (n,))
-        ew, zw, dzw = self.ew, self.zw, self.dzw
-        radius = self.R0 + zw
-        theta = -np.arctan(dzw[None, :] * np.sin(psi)[:, None])           # trace line
-        e_tape = (ew[None, :] + de[:, None] - self.R0 * phi[:, None]
-                  + np.sin(psi)[:, None] * radius[None, :] * np.sin(theta))
-        depth_w = zw[None, :] - (self.b0 - ew)[None, :] * phi[:, None] - radius * (1 - np.cos(theta))
-        u = (e_tape - self.er0) / self.step
-        i = np.clip(u.astype(int), 0, self.n_rail - 2)
-        w = np.clip(u - i, 0.0, 1.0)
-        depth_r = self.zr[i] * (1 - w) + self.zr[i + 1] * w
-        if rail_perturbation is not None:
-            rp = np.broadcast_to(rail_perturbation, (n, self.n_rail))
-            rows = np.arange(n)[:, None]
-            depth_r = depth_r - (rp[rows, i] * (1 - w) + rp[rows, i + 1] * w)
-        off_rail = (u < 0) | (u > self.n_rail - 1)
-        gap = np.where(off_rail, OFF_RAIL_GAP, depth_r - depth_w - self.gap_ref)
-        return self._minima(gap, e_tape, theta, radius, rail_perturbation is not None)
+        radius = self.R0 + self.zw
+        perturbed = rail_perturbation is not None
+        rp = np.broadcast_to(rail_perturbation, (n, self.n_rail)) if perturbed else np.zeros((1, 1))
+        gap, e_tape, theta = _wheel_rail_gaps(de, phi, psi, rp, perturbed, self.ew, self.zw, self.dzw, self.R0,
+                                              self.b0, self.er0, self.step, self.zr, self.gap_ref)
+        return self._minima(gap, e_tape, theta, radius, perturbed)
 
     def _minima(self, gap, e_tape, theta, radius, perturbed) -> ContactPoints:
         n, m = gap.shape
@@ -229,3 +219,37 @@ def _interpolate_table(stack, de0, step, de):
             for z in range(n_zone):
                 out[j, k, z] = stack[i, j, z] * (1.0 - w) + stack[i + 1, j, z] * w
     return out
+
+
+@kernel
+def _wheel_rail_gaps(de, phi, psi, rail_perturbation, perturbed, ew, zw, dzw, R0, b0, er0, step, zr, gap_ref):
+    """Vertical gap between every wheel-profile point and the rail below it, for n wheels (n, m).
+
+    Wheel point j (lateral ew, height zw, slope dzw; radius R0 + zw) of a wheel shifted by de, rolled by
+    φ and yawed by ψ: in yaw the point of the wheel's circle nearest the rail lies on the trace line,
+    at the angle θ = −atan(dzw sin ψ) ahead of the axle, which moves it laterally by sin ψ R sin θ and
+    raises it by R (1 − cos θ); roll lowers it by (b0 − ew) φ. The rail surface is the profile zr (up +,
+    grid er0 + k step) less the perturbation (n, n_rail) when ``perturbed``. Points beyond the rail
+    get OFF_RAIL_GAP. Returns (gap, e_tape, θ), e_tape the lateral position in the tape frame.
+    """
+    n, m, n_rail = de.size, ew.size, zr.size
+    gap, e_tape, theta = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
+    for a in range(n):
+        sp = math.sin(psi[a])
+        for j in range(m):
+            radius = R0 + zw[j]
+            th = -math.atan(dzw[j] * sp)
+            et = ew[j] + de[a] - R0 * phi[a] + sp * radius * math.sin(th)
+            depth_w = zw[j] - (b0 - ew[j]) * phi[a] - radius * (1.0 - math.cos(th))
+            u = (et - er0) / step
+            if u < 0.0 or u > n_rail - 1:
+                g = OFF_RAIL_GAP
+            else:
+                i = min(int(u), n_rail - 2)
+                w = min(max(u - i, 0.0), 1.0)
+                depth_r = zr[i] * (1.0 - w) + zr[i + 1] * w
+                if perturbed:
+                    depth_r -= rail_perturbation[a, i] * (1.0 - w) + rail_perturbation[a, i + 1] * w
+                g = depth_r - depth_w - gap_ref
+            gap[a, j], e_tape[a, j], theta[a, j] = g, et, th
+    return gap, e_tape, theta

@@ -22,6 +22,7 @@ from scipy.integrate import trapezoid
 from .config import load_scenario
 from .results import atomic_write, pyplot, save_png, write_csv
 from .simulator import SimulationError, simulate
+from .wheel_rail import WHEEL_NAMES
 
 ANALYSIS_START_S = 0.6          # s: the irregularity fades in over 20 m (0.36 s at 200 km/h)
 GRID_S = 0.002                  # s: comparison grid (the constraint model's step)
@@ -223,10 +224,19 @@ def example2(out: Path, distance_m: float | None = None, hertz: bool = True) -> 
             summary["trochoid"][f"{k}.{side}"] = {"std_m": float(np.std(s)), "p1_m": float(np.percentile(s, 1)),
                                                   "p99_m": float(np.percentile(s, 99)),
                                                   "range_p1_p99_m": float(np.percentile(s, 99) - np.percentile(s, 1))}
+    # every wheel: a 3-D head can make the rigid contact chatter at one wheel while ws1.L runs calmly
+    summary["all_wheels"] = {}
+    for k, (res, _, _) in runs.items():
+        Q = np.array([_window(*on_grid(res, f"{w}.Q"))[1] for w in WHEEL_NAMES])
+        jump = np.array([_window(*on_grid(res, f"{w}.jump"))[1] for w in WHEEL_NAMES])
+        summary["all_wheels"][k] = {"max_Q": float(Q.max()), "wheel_of_max_Q": WHEEL_NAMES[int(Q.max(1).argmax())],
+                                    "min_Q": float(Q.min()), "jump_samples": int(jump.sum())}
     for model in ("constraint",) + (("hertz",) if hertz else ()):
         q2, q3 = summary["Q"][f"{model}_2d"], summary["Q"][f"{model}_3d"]
         summary[f"{model}_3d_vs_2d"] = {
             "peak_Q_rel": _rel(q3["max"], q2["max"]),
+            "peak_Q_all_wheels_rel": _rel(summary["all_wheels"][f"{model}_3d"]["max_Q"],
+                                          summary["all_wheels"][f"{model}_2d"]["max_Q"]),
             "rms_Q_rel": _rel(q3["rms_dynamic"], q2["rms_dynamic"]),
             "Q_power_above_60Hz_db": float(10 * np.log10(q3["power_above_60Hz"] / q2["power_above_60Hz"])),
             "Q_power_2_60Hz_db": float(10 * np.log10(q3["power_2_60Hz"] / q2["power_2_60Hz"])),
