@@ -1,10 +1,10 @@
 """Benchmark: a 16-case sweep on one and on two local Dask workers (processes), side by side.
 
 Prints, per worker count, the wall time of the sweep on a running cluster (workers started and warmed
-up: the package imported) and the cluster's start-up, and the speed-up of the sweep (target ≥ 1.7× on a
-2-core machine). The cases are 16 speeds over 100 m of example 1's track (constraint model). The VM's
-speed drifts by tens of % within a minute, so the sweeps run in the order 1, 2, 2, 1 workers and the
-speed-up is taken from the sums (a linear drift cancels).
+up: the package imported and its compiled kernels loaded) and the cluster's start-up, and the speed-up
+of the sweep (target ≥ 1.7× on a 2-core machine). The cases are 16 speeds over 100 m of example 1's
+track (constraint model). The VM's speed drifts by tens of % within a minute, so the sweeps run in the
+order 1, 2, 2, 1 workers and the speed-up is taken from the sums (a linear drift cancels).
 
 Run: python benchmarks/bench_sweep.py
 """
@@ -27,7 +27,9 @@ speed_kmh = [{speeds}]
 
 
 def _warm():
-    import vehicle_track_fmu.simulator  # noqa: F401  (imports numpy, scipy and the package)
+    """Import the package and load its compiled kernels (numba's cache) in the worker: a short run."""
+    from vehicle_track_fmu import load_scenario, simulate
+    simulate(load_scenario("example1", ["distance_m=1"]))
     return True
 
 

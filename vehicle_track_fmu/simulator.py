@@ -105,7 +105,7 @@ class Simulator:
         except ModelBreakdown as exc:
             raise SimulationError(str(exc)) from None
         self._t_host = max(self._t_host, float(t))
-        if not np.all(np.isfinite(self.model.q)):
+        if not math.isfinite(float(np.add.reduce(self.model.q))):      # NaN or inf anywhere in q
             raise SimulationError(f"the model diverged at t = {self.time:.6f} s (dt = {self.dt} s too large "
                                   f"for the {self.scenario.contact_model} model?)")
 
