@@ -4,7 +4,8 @@ Both run the same scenario (same vehicle, track window and rail elements, 2-D ir
 same outputs every 2 ms (the loop of ``simulate``), measured side by side in one process. Prints the
 wall times, the speed-up (target ≥ 20×) and the constraint model's real-time factor (target ≥ 5×; the
 company's goal 20×). The Hertz model runs a shorter stretch (``--hertz-seconds``) and is scaled per
-simulated second — its cost per step does not depend on the distance. The VM's speed drifts by tens of %
+simulated second — its cost per step does not depend on the distance. The compiled kernels are loaded
+(numba's cache) by a short run of each model first, timed apart. The VM's speed drifts by tens of %
 within a minute, so each model runs twice, in the order constraint, Hertz, Hertz, constraint (half the
 time each), and the ratio comes from the sums (a linear drift cancels); the set-up (model construction,
 ~0.5 s) counts once per model, as in one run.
@@ -44,13 +45,19 @@ def main():
     ap.add_argument("--hertz-seconds", type=float, default=2.0, help="simulated time of the Hertz run [s]")
     args = ap.parse_args()
     hertz = ['contact_model="hertz"', "dt=1e-4"]
+    # first use in this process: numba loads (or, on a new machine, compiles) the kernels — once per
+    # process, like the imports, so it is measured apart
+    t0 = time.perf_counter()
+    timed([], 0.01), timed(hertz, 0.01)
+    first_use = time.perf_counter() - t0
     runs = [("c", timed([], args.seconds / 2)), ("h", timed(hertz, args.hertz_seconds / 2)),
             ("h", timed(hertz, args.hertz_seconds / 2)), ("c", timed([], args.seconds / 2))]
     setup = {m: np.mean([r[0] for k, r in runs if k == m]) for m in "ch"}
     step = {m: sum(r[1] for k, r in runs if k == m) for m in "ch"}
     w_c = setup["c"] + step["c"]
     w_h = setup["h"] + step["h"] * args.seconds / args.hertz_seconds       # the same 10 s of track
-    print(f"example1.toml, {len(OUTPUT_NAMES)} outputs every 2 ms; runs in the order C H H C")
+    print(f"example1.toml, {len(OUTPUT_NAMES)} outputs every 2 ms; runs in the order C H H C "
+          f"(first use of both models in this process before them: {first_use:.1f} s)")
     print(f"constraint model, dt = 2 ms : {w_c:7.2f} s wall for {args.seconds:g} s (set-up {setup['c']:.2f} s, "
           f"{step['c'] / (args.seconds / 0.002) * 1e6:.0f} us per step with outputs)")
     print(f"Hertz model,      dt = 0.1 ms: {w_h:7.2f} s wall for {args.seconds:g} s (scaled from "

@@ -1,6 +1,8 @@
 """Benchmark: the default scenario through the FMU (fmpy, 1 ms communication step) vs the package run.
 
-Both measured in one run, alternating, best of N; prints the ratio (target: FMU <= 5 % slower).
+Both measured in one run, alternating, best of N, recording the same outputs: every output every 2 ms
+(the package run's output interval, its Δt; fmpy's ``output_interval``), with fmpy stepping the FMU at
+1 ms communication steps. Prints the ratio (target: FMU <= 5 % slower).
 Run: python benchmarks/bench_fmu_overhead.py [--seconds S] [--repeat N]
 """
 import argparse
@@ -27,7 +29,7 @@ def main():
             simulate(sc, stop_time=args.seconds, progress=False)
             direct.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            fmpy.simulate_fmu(fmu, stop_time=args.seconds, output_interval=1e-3, step_size=1e-3)
+            fmpy.simulate_fmu(fmu, stop_time=args.seconds, output_interval=2e-3, step_size=1e-3)
             through.append(time.perf_counter() - t0)
     d, f = min(direct), min(through)
     print(f"default scenario, {args.seconds} s simulated, 1 ms communication step, best of {args.repeat}")

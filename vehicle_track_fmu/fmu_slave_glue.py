@@ -33,6 +33,28 @@ class AdapterSlave:
     def after_step(self, t):
         pass
 
+    # outputs in bulk: pythonfmu's getReal calls one Python getter per variable (≈ 2 µs each, 150
+    # outputs per communication step); the adapter holds the step's outputs in a dict already
+    def _output_names(self) -> dict:
+        names = getattr(self, "_vr_output_names", None)
+        if names is None:
+            names = {vr: v.name for vr, v in self.vars.items() if v.causality.name == "output"}
+            self._vr_output_names = names
+        return names
+
+    def _bulk_outputs(self, vrs, fallback):
+        names, out = self._output_names(), self.adapter._out
+        try:
+            return [out[names[vr]] for vr in vrs]
+        except KeyError:                  # not all outputs: pythonfmu's own getters
+            return fallback(vrs)
+
+    def get_real(self, vrs):            # FMI 2
+        return self._bulk_outputs(vrs, super().get_real)
+
+    def get_float64(self, vrs):         # FMI 3
+        return self._bulk_outputs(vrs, super().get_float64)
+
     def terminate(self):
         pass
 

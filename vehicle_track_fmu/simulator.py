@@ -60,14 +60,12 @@ class Simulator:
 
     def set_inputs(self, values: Mapping[str, float]) -> None:
         for k, v in values.items():
-            try:
-                i = INPUT_NAMES.index(k)
-            except ValueError:
-                raise ConfigError(f"unknown input '{k}'") from None
+            if k not in _INPUT_INDEX:
+                raise ConfigError(f"unknown input '{k}'")
             if not math.isfinite(v):
                 raise SimulationError(f"input '{k}' is not finite ({v})")
         for k, v in values.items():
-            self._inputs[INPUT_NAMES.index(k)] = float(v)
+            self._inputs[_INPUT_INDEX[k]] = float(v)
 
     def _apply_inputs(self):
         """Inputs set at the caller's communication point t_k hold over [t_k, t_k+1) as first-order
@@ -140,6 +138,7 @@ class Simulator:
         return np.concatenate([per_wheel, rest])
 
 
+_INPUT_INDEX = {name: i for i, name in enumerate(INPUT_NAMES)}
 _I_CARBODY_Z, _I_CARBODY_Y = dof("carbody", "z"), dof("carbody", "y")
 _REST_NAMES = ([f"ws{j}.H" for j in range(1, 5)] + ["carbody.az", "carbody.ay"]
                + [f"carbody.vz_sec.{t}" for t in ("b1L", "b1R", "b2L", "b2R")]
