@@ -118,51 +118,16 @@ class ContactGeometry:
         radius = self.R0 + self.zw
         perturbed = rail_perturbation is not None
         rp = np.broadcast_to(rail_perturbation, (n, self.n_rail)) if perturbed else np.zeros((1, 1))
-        gap, e_tape, theta = _wheel_rail_gaps(de, phi, psi, rp, perturbed, self.ew, self.zw, self.dzw, self.R0,
+        gap, e_tape, sin_theta = _wheel_rail_gaps(de, phi, psi, rp, perturbed, self.ew, self.zw, self.dzw, self.R0,
                                               self.b0, self.er0, self.step, self.zr, self.gap_ref)
-        return self._minima(gap, e_tape, theta, radius, perturbed)
+        return self._minima(gap, e_tape, sin_theta, radius, perturbed)
 
-    def _minima(self, gap, e_tape, theta, radius, perturbed) -> ContactPoints:
-        n, m = gap.shape
-        out = {k: np.empty((n, 2)) for k in ContactPoints.__dataclass_fields__}
-        rows = np.arange(n)
-        at_split = []
-        for zone in (0, 1):
-            cols = np.nonzero(self.zone == zone)[0]
-            g = gap[:, cols]
-            j_raw = np.argmin(g, axis=1)
-            # a zone whose minimum sits on the tread/flange split has no contact of its own there
-            at_split.append(j_raw == (cols.size - 1 if zone == 0 else 0))
-            j = np.clip(j_raw, 1, cols.size - 2)
-            k = cols[j]
-            g0, gm, gp = gap[rows, k - 1], gap[rows, k], gap[rows, k + 1]
-            curv = gp - 2 * gm + g0
-            ok = curv > 0
-            frac = np.where(ok, np.clip(0.5 * (g0 - gp) / np.where(ok, curv, 1.0), -0.5, 0.5), 0.0)
-            out["gap"][:, zone] = np.where(ok, gm - 0.25 * (g0 - gp) * frac, gm)
-            ew = self.ew[k] + frac * self.step
-            et = e_tape[rows, k] + frac * (e_tape[rows, k + 1] - e_tape[rows, k - 1]) * 0.5
-            out["e_wheel"][:, zone] = ew
-            s = et - self.rail_shift
-            out["s_rail"][:, zone] = s
-            ir = np.clip((et - self.er0) / self.step, 0, self.n_rail - 1)
-            grid = np.arange(self.n_rail)
-            slope_w = np.interp(ew, self.ew, self.dzw)
-            # contact angle: slope of the common tangent. On the unperturbed rail the rail slope is
-            # used (smoother); on a perturbed rail the wheel slope, which the contact must match.
-            slope = slope_w if perturbed else np.interp(ir, grid, self.dzr)
-            out["delta"][:, zone] = np.arctan(slope)
-            out["radius"][:, zone] = self.R0 + np.interp(ew, self.ew, self.zw)
-            out["kappa_wheel"][:, zone] = np.interp(ew, self.ew, self.kw)
-            out["kappa_rail"][:, zone] = np.interp(ir, grid, self.kr)
-            out["x_lead"][:, zone] = radius[k] * np.sin(theta[rows, k])
-            out["arm"][:, zone] = self.b0 - ew
-        # both minima on the split: one contact there, kept by the zone with the smaller gap
-        both = at_split[0] & at_split[1]
-        tread_wins = out["gap"][:, 0] <= out["gap"][:, 1]
-        out["gap"][:, 0] = np.where(at_split[0] & ~(both & tread_wins), OFF_RAIL_GAP, out["gap"][:, 0])
-        out["gap"][:, 1] = np.where(at_split[1] & ~(both & ~tread_wins), OFF_RAIL_GAP, out["gap"][:, 1])
-        return ContactPoints(**out)
+    def _minima(self, gap, e_tape, sin_theta, radius, perturbed) -> ContactPoints:
+        """The point of minimum gap in each zone (tread, flange), refined by a parabola through its
+        neighbours, with the geometry there (see :func:`_zone_minima`)."""
+        v = _zone_minima(gap, e_tape, sin_theta, radius, perturbed, self.zone, self.ew, self.zw, self.dzw, self.kw,
+                         self.dzr, self.kr, self.step, self.er0, self.rail_shift, self.b0, self.R0)
+        return ContactPoints(*v)
 
 
 class ContactTable:
@@ -230,17 +195,19 @@ def _wheel_rail_gaps(de, phi, psi, rail_perturbation, perturbed, ew, zw, dzw, R0
     at the angle θ = −atan(dzw sin ψ) ahead of the axle, which moves it laterally by sin ψ R sin θ and
     raises it by R (1 − cos θ); roll lowers it by (b0 − ew) φ. The rail surface is the profile zr (up +,
     grid er0 + k step) less the perturbation (n, n_rail) when ``perturbed``. Points beyond the rail
-    get OFF_RAIL_GAP. Returns (gap, e_tape, θ), e_tape the lateral position in the tape frame.
+    get OFF_RAIL_GAP. Returns (gap, e_tape, sin θ), e_tape the lateral position in the tape frame.
     """
     n, m, n_rail = de.size, ew.size, zr.size
-    gap, e_tape, theta = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
+    gap, e_tape, sin_theta = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
     for a in range(n):
         sp = math.sin(psi[a])
         for j in range(m):
             radius = R0 + zw[j]
-            th = -math.atan(dzw[j] * sp)
-            et = ew[j] + de[a] - R0 * phi[a] + sp * radius * math.sin(th)
-            depth_w = zw[j] - (b0 - ew[j]) * phi[a] - radius * (1.0 - math.cos(th))
+            t = dzw[j] * sp                      # tan θ = −dzw sin ψ: sin θ = −t / √(1 + t²), cos θ = 1 / √(1 + t²)
+            c = 1.0 / math.sqrt(1.0 + t * t)
+            st = -t * c
+            et = ew[j] + de[a] - R0 * phi[a] + sp * radius * st
+            depth_w = zw[j] - (b0 - ew[j]) * phi[a] - radius * (1.0 - c)
             u = (et - er0) / step
             if u < 0.0 or u > n_rail - 1:
                 g = OFF_RAIL_GAP
@@ -251,5 +218,75 @@ def _wheel_rail_gaps(de, phi, psi, rail_perturbation, perturbed, ew, zw, dzw, R0
                 if perturbed:
                     depth_r -= rail_perturbation[a, i] * (1.0 - w) + rail_perturbation[a, i + 1] * w
                 g = depth_r - depth_w - gap_ref
-            gap[a, j], e_tape[a, j], theta[a, j] = g, et, th
-    return gap, e_tape, theta
+            gap[a, j], e_tape[a, j], sin_theta[a, j] = g, et, st
+    return gap, e_tape, sin_theta
+
+
+@kernel
+def _interp_uniform(x, x0, step, f):
+    """f on the uniform grid x0 + k step at x, linear, clamped to the ends (np.interp on that grid)."""
+    u = (x - x0) / step
+    n = f.size
+    if not u > 0.0:
+        return f[0]
+    if u >= n - 1:
+        return f[n - 1]
+    i = int(u)
+    w = u - i
+    return f[i] * (1.0 - w) + f[i + 1] * w
+
+
+@kernel
+def _zone_minima(gap, e_tape, sin_theta, radius, perturbed, zone, ew, zw, dzw, kw, dzr, kr, step, er0, rail_shift,
+                 b0, R0):
+    """Contact points of n wheels (fields of ContactPoints, each (n, 2)) from the gaps (n, m).
+
+    Per zone (wheel points with zone == 0 tread, 1 flange, contiguous), the minimum gap point k is
+    refined by the parabola through k − 1, k, k + 1 (fraction of a grid step, |frac| ≤ 1/2). The contact
+    angle is the slope of the wheel profile there on a perturbed rail (the contact must match it), of the
+    rail profile on the unperturbed one (smoother). A zone whose minimum lies on the tread/flange split
+    has no contact of its own: if both do, the zone with the smaller gap keeps it, the other is open
+    (OFF_RAIL_GAP).
+    """
+    n, m = gap.shape
+    out = np.empty((9, n, 2))          # gap, e_wheel, s_rail, delta, radius, kappa_w, kappa_r, x_lead, arm
+    first, last = np.empty(2, np.int64), np.empty(2, np.int64)
+    first[0], last[1] = 0, m - 1
+    split = 0
+    while split < m and zone[split] == 0:
+        split += 1
+    last[0], first[1] = split - 1, split
+    n_rail = dzr.size
+    for a in range(n):
+        at_split = np.zeros(2, np.bool_)
+        for z in range(2):
+            k0, k1 = first[z], last[z]
+            kmin = k0
+            for k in range(k0 + 1, k1 + 1):
+                if gap[a, k] < gap[a, kmin]:
+                    kmin = k
+            at_split[z] = kmin == (k1 if z == 0 else k0)
+            k = min(max(kmin, k0 + 1), k1 - 1)
+            g0, gm, gp = gap[a, k - 1], gap[a, k], gap[a, k + 1]
+            curv = gp - 2.0 * gm + g0
+            frac = min(max(0.5 * (g0 - gp) / curv, -0.5), 0.5) if curv > 0.0 else 0.0
+            out[0, a, z] = gm - 0.25 * (g0 - gp) * frac if curv > 0.0 else gm
+            e_w = ew[k] + frac * step
+            et = e_tape[a, k] + frac * (e_tape[a, k + 1] - e_tape[a, k - 1]) * 0.5
+            ir = min(max((et - er0) / step, 0.0), n_rail - 1.0)
+            slope = _interp_uniform(e_w, ew[0], step, dzw) if perturbed else _interp_uniform(ir, 0.0, 1.0, dzr)
+            out[1, a, z] = e_w
+            out[2, a, z] = et - rail_shift
+            out[3, a, z] = math.atan(slope)
+            out[4, a, z] = R0 + _interp_uniform(e_w, ew[0], step, zw)
+            out[5, a, z] = _interp_uniform(e_w, ew[0], step, kw)
+            out[6, a, z] = _interp_uniform(ir, 0.0, 1.0, kr)
+            out[7, a, z] = radius[k] * sin_theta[a, k]
+            out[8, a, z] = b0 - e_w
+        both = at_split[0] and at_split[1]
+        tread_wins = out[0, a, 0] <= out[0, a, 1]
+        if at_split[0] and not (both and tread_wins):
+            out[0, a, 0] = OFF_RAIL_GAP
+        if at_split[1] and not (both and not tread_wins):
+            out[0, a, 1] = OFF_RAIL_GAP
+    return out

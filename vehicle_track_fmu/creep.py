@@ -67,12 +67,25 @@ class KalkerCoefficients:
 
     def __call__(self, a, b):
         """(C11, C22, C23, C33) arrays for semi-axes a (rolling direction), b."""
-        g = self.shape_parameter(a, b)
+        a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+        c = _kalker_interpolate(np.array(a).ravel(), np.array(b).ravel(), self.stack)
+        return tuple(v.reshape(a.shape) for v in c)
+
+
+@kernel
+def _kalker_interpolate(a, b, stack):
+    """Kalker's coefficients (4, n) at the shape parameter a/b (a ≤ b) or 2 − b/a, clipped to
+    [0.1, 1.9], linear between the table's rows 0.1 apart."""
+    out = np.empty((4, a.size))
+    for k in range(a.size):
+        g = a[k] / b[k] if a[k] <= b[k] else 2.0 - b[k] / a[k]
+        g = min(max(g, 0.1), 1.9)
         u = (g - 0.1) / 0.1
-        i = np.clip(np.floor(u + 1e-9).astype(int), 0, 17)
-        w = (u - i)[..., None]
-        c = self.stack[i] * (1 - w) + self.stack[i + 1] * w
-        return c[..., 0], c[..., 1], c[..., 2], c[..., 3]
+        i = min(max(int(math.floor(u + 1e-9)), 0), 17)
+        w = u - i
+        for j in range(4):
+            out[j, k] = stack[i, j] * (1.0 - w) + stack[i + 1, j] * w
+    return out
 
 
 def kalker_linear(xi, eta, spin, a, b, G, coeffs: KalkerCoefficients, values=None):

@@ -12,11 +12,14 @@ Zhai's coefficient (Zhai, Vehicle–Track Coupled Dynamics, 2020, §2.4): ``P = 
 """
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
+
+from .compiled import kernel
 
 
 def zhai_coefficient(radius_m, conical: bool) -> np.ndarray:
@@ -78,22 +81,34 @@ def hertz_ellipse(N, A, B, E_modulus: float, poisson: float):
     Returns (a_major_along_A, b_along_B, approach_delta [m], p0 [Pa]); 'a' is the semi-axis in the
     direction of curvature A. Both bodies steel with the given E [Pa] and nu.
     """
-    N = np.asarray(N, float)
-    A = np.asarray(A, float)
-    B = np.asarray(B, float)
+    N, A, B = np.broadcast_arrays(*(np.asarray(v, float) for v in (N, A, B)))
+    shape = A.shape
     e_star = E_modulus / (2 * (1 - poisson ** 2))            # 1/E* = 2 (1 - nu^2)/E
     lr, m_t, n_t, K_t = _mn_table()
-    small, large = np.minimum(A, B), np.maximum(A, B)
-    x = np.clip(np.log(large / small), 0, lr[-1])
-    m = np.interp(x, lr, m_t)
-    n = np.interp(x, lr, n_t)
-    K = np.interp(x, lr, K_t)
-    s = np.cbrt(3 * N / (4 * (A + B) * e_star))             # [3 pi N (k1+k2) / (4 (A+B))]^(1/3)
-    major, minor = m * s, n * s                              # major axis along the smaller curvature
-    a = np.where(A <= B, major, minor)
-    b = np.where(A <= B, minor, major)
-    p0 = 3 * N / (2 * np.pi * np.maximum(a * b, 1e-30))
-    delta = p0 * minor * K / e_star
+    out = _hertz_ellipse(*(np.array(v).ravel() for v in (N, A, B)), e_star, lr[1] - lr[0], m_t, n_t, K_t)
+    return tuple(v.reshape(shape) for v in out)
+
+
+@kernel
+def _hertz_ellipse(N, A, B, e_star, lr_step, m_t, n_t, K_t):
+    """(a, b, δ, p0) per contact; m, n, K(e) from their tables over ln(B/A) (uniform grid from 0)."""
+    a, b, delta, p0 = np.empty(N.size), np.empty(N.size), np.empty(N.size), np.empty(N.size)
+    x_max = lr_step * (m_t.size - 1)
+    for i in range(N.size):
+        small, large = min(A[i], B[i]), max(A[i], B[i])
+        x = min(max(math.log(large / small), 0.0), x_max)
+        u = x / lr_step
+        j = min(int(u), m_t.size - 2)
+        w = u - j
+        m = m_t[j] * (1.0 - w) + m_t[j + 1] * w
+        n = n_t[j] * (1.0 - w) + n_t[j + 1] * w
+        K = K_t[j] * (1.0 - w) + K_t[j + 1] * w
+        q = 3.0 * N[i] / (4.0 * (A[i] + B[i]) * e_star)             # [3 pi N (k1+k2) / (4 (A+B))]^(1/3)
+        s = q ** (1.0 / 3.0) if q > 0.0 else 0.0
+        major, minor = m * s, n * s                                  # major axis along the smaller curvature
+        a[i], b[i] = (major, minor) if A[i] <= B[i] else (minor, major)
+        p0[i] = 3.0 * N[i] / (2.0 * math.pi * max(a[i] * b[i], 1e-30))
+        delta[i] = p0[i] * minor * K / e_star
     return a, b, delta, p0
 
 
