@@ -105,3 +105,18 @@ def test_state_roundtrip_is_exact(scenario):
     assert sim.model.n_steps == 100
     sim.advance_to(0.02)
     assert np.array_equal(sim.output_vector(), ref)
+
+
+def test_models_of_one_process_share_set_up_but_no_state():
+    """Track matrices, contact table and irregularity sample are built once per process and shared;
+    a model that has run does not change what the next one computes."""
+    sc = load_scenario("example1", ["distance_m=40"])
+    a = Simulator(sc)
+    a.advance_to(0.1)
+    b = Simulator(sc)
+    assert b.model.track is a.model.track and b.model.table is a.model.table
+    fresh = simulate(sc, stop_time=0.2)
+    a.advance_to(0.2)          # the first model runs on, interleaved with a third one's whole run
+    b.advance_to(0.2)
+    for name in ("ws1.L.Q", "ws2.R.Y", "carbody.az"):
+        assert b.outputs()[name] == a.outputs()[name] == fresh[name][-1]

@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
 from .compiled import kernel
 from .config import Scenario
 from .contact_geometry import ContactConstants, ContactGeometry, ContactTable
+from .creep import KalkerCoefficients
 from .irregularity import RailIrregularity
 from .normal_contact import hertz_ellipse, relative_curvatures, zhai_coefficient
 from .profiles import load_wheel_profile, read_profile
@@ -53,6 +55,33 @@ def scenario_irregularity(scenario: Scenario) -> RailIrregularity:
     return RailIrregularity(scenario.irregularity, x_lo, x_hi, fade_start=scenario.start_x)
 
 
+def contact_constants(geo, youngs_modulus: float, poisson: float, kalker: KalkerCoefficients) -> ContactConstants:
+    """Load-independent Hertz ellipse (at N = 1 N), exact Hertz coefficient and Kalker coefficients."""
+    A, B = relative_curvatures(geo.radius, geo.delta, geo.kappa_wheel, geo.kappa_rail)
+    a1, b1, d1, _ = hertz_ellipse(np.ones_like(A), A, B, youngs_modulus, poisson)
+    C11, C22, C23, C33 = kalker(a1, b1)                  # a/b, hence C_ij, do not depend on N
+    return ContactConstants(a_unit=a1, b_unit=b1, G_exact=d1, C11=C11, C22=C22, C23=C23, C33=C33)
+
+
+# Model set-up that depends only on parameters, shared by the models of one process (the cases of a
+# sweep, the instances of an FMU): read only after construction.
+@lru_cache(maxsize=8)
+def _shared_track(params, vehicle_span: float) -> Track:
+    return Track(params, vehicle_span)
+
+
+@lru_cache(maxsize=8)
+def _shared_contact_table(wheel_profile: str, rail_profile: str, R0: float, b0: float, gauge: float,
+                          youngs_modulus: float, poisson: float):
+    """(ContactGeometry, ContactTable with the contact constants, conical?) of a wheel/rail pair."""
+    wheel = load_wheel_profile(wheel_profile)
+    rail = read_profile(rail_profile, "rail")
+    geometry = ContactGeometry(wheel, rail, R0, b0, gauge)
+    kalker = KalkerCoefficients(poisson)
+    table = ContactTable(geometry, constants=lambda pts: contact_constants(pts, youngs_modulus, poisson, kalker))
+    return geometry, table, wheel.name.startswith("conical")
+
+
 def wheel_offsets(scenario: Scenario) -> np.ndarray:
     """x of each wheel (8) relative to the leading wheelset [m] (the leading wheelset is at start_x + V t)."""
     lc, lt = scenario.vehicle.bogie_half_spacing, scenario.vehicle.half_wheelbase
@@ -77,17 +106,15 @@ class VehicleTrackSystem:
         self.vehicle = Vehicle(vp)
         self.R0 = vp.wheel_radius
         self.half_span = vp.bogie_half_spacing + vp.half_wheelbase
-        self.track = Track(tp, 2 * self.half_span)
-        wheel = load_wheel_profile(scenario.wheel_profile)
-        rail = read_profile(scenario.rail_profile, "rail")
-        self.conical = wheel.name.startswith("conical")
+        self.track = _shared_track(tp, 2 * self.half_span)
         b0 = FLANGE_BACK_SPACING / 2 + TAPE_TO_BACK
         self.b0 = b0
-        self.geometry = ContactGeometry(wheel, rail, self.R0, b0, tp.gauge)
         self.creep = CreepModel(scenario.creep_law, scenario.friction,
                                 scenario.youngs_modulus / (2 * (1 + scenario.poisson)),
                                 scenario.youngs_modulus, scenario.poisson, scenario.speed)
-        self.table = ContactTable(self.geometry, constants=self.contact_constants)
+        self.geometry, self.table, self.conical = _shared_contact_table(
+            str(scenario.wheel_profile), str(scenario.rail_profile), self.R0, b0, tp.gauge,
+            scenario.youngs_modulus, scenario.poisson)
         self.de_limit = -self.table.de0 - 1e-3            # m: lateral wheel–rail shift the table covers
         # rolling radius of the centred wheelset: the reference of the spin Ω = −V / r_roll, so that a
         # wheelset rolling centred on perfect track has zero longitudinal creepage
@@ -192,10 +219,7 @@ class VehicleTrackSystem:
 
     def contact_constants(self, geo) -> ContactConstants:
         """Load-independent Hertz ellipse, exact Hertz coefficient and Kalker coefficients of contacts."""
-        A, B = relative_curvatures(geo.radius, geo.delta, geo.kappa_wheel, geo.kappa_rail)
-        a1, b1, d1, _ = hertz_ellipse(np.ones_like(A), A, B, self.sc.youngs_modulus, self.sc.poisson)
-        C11, C22, C23, C33 = self.creep.coeffs(a1, b1)       # a/b, hence C_ij, do not depend on N
-        return ContactConstants(a_unit=a1, b_unit=b1, G_exact=d1, C11=C11, C22=C22, C23=C23, C33=C33)
+        return contact_constants(geo, self.sc.youngs_modulus, self.sc.poisson, self.creep.coeffs)
 
     def contact_geometry(self, kin: WheelKinematics, irr):
         """Contact points per wheel and zone, and the vertical gap including all motions [m]."""

@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Callable
 
@@ -253,6 +254,22 @@ class IrregularitySample:
     c_xx: np.ndarray = None
 
 
+@lru_cache(maxsize=8)
+def _periodic_sample(spectrum_name: str, seed: int, n_per: int, dx: float, band: tuple, split: float) -> dict:
+    """The periodic random sample of each component (full, and its waves above ``split``), one per seed.
+
+    The components are drawn in a fixed order from one generator: reproducible. Kept per process (read
+    only), so the cases of a sweep or the instances of an FMU on one track synthesise it once."""
+    rng = np.random.default_rng(seed)
+    out = {}
+    for c in ("vertical", "alignment", "cross_level", "gauge"):   # fixed order: reproducible
+        z, zs = synthesise(spectrum(spectrum_name, c), n_per, dx, band, rng, split_above=split)
+        z.flags.writeable = False
+        zs.flags.writeable = False
+        out[c] = (z, zs)
+    return out
+
+
 class RailIrregularity:
     """Left/right vertical and lateral irregularity along the track, with the 3-D cross-distribution."""
 
@@ -270,13 +287,13 @@ class RailIrregularity:
             # one periodic sample per seed, independent of the run: the same track for any distance or
             # start, whether run by the package or through the FMU (period ≥ PERIOD_M, far above 120 m)
             n_per = 1 << int(math.ceil(math.log2(PERIOD_M / dx)))
-            rng = np.random.default_rng(params.seed)
             band = (2 * np.pi / params.wavelength_max, 2 * np.pi / params.wavelength_min)
             idx = (i0 + np.arange(n)) % n_per
             split = 2 * np.pi / params.cross_wavelength_max if math.isfinite(params.cross_wavelength_max) else 0.0
+            periodic = _periodic_sample(sp, params.seed, n_per, dx, band, split)
             comp, short = {}, {}
-            for c in ("vertical", "alignment", "cross_level", "gauge"):   # fixed order: reproducible
-                z, zs = synthesise(spectrum(sp, c), n_per, dx, band, rng, split_above=split)
+            for c in ("vertical", "alignment", "cross_level", "gauge"):
+                z, zs = periodic[c]
                 on = c in params.components
                 comp[c] = z[idx] * params.scale if on else np.zeros(n)
                 short[c] = zs[idx] * params.scale if on else np.zeros(n)
