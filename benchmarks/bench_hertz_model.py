@@ -1,7 +1,7 @@
 """Benchmark: the Hertz reference model on default.toml, 1 s of simulated running at Δt = 1e-4 s.
 
 Prints wall time per simulated second (target ≤ 5 s on one core), the DOF count, the track's frequency
-content and the time per component. Run: python benchmarks/bench_hertz_model.py [--seconds S]
+content and the time per component. The compiled kernels are loaded by a short run first, timed apart. Run: python benchmarks/bench_hertz_model.py [--seconds S]
 """
 import argparse
 import time
@@ -16,6 +16,12 @@ def main():
     ap.add_argument("--seconds", type=float, default=1.0, help="simulated time [s]")
     args = ap.parse_args()
     sc = load_scenario("default", ['contact_model="hertz"', "dt=1e-4", f"distance_m={args.seconds * 200 / 3.6 + 5}"])
+    # first use in this process: numba loads (on a new machine: compiles) the kernels; timed apart
+    t0 = time.perf_counter()
+    warm = HertzCoupledModel(sc)
+    for _ in range(3):
+        warm.step()
+    t_first = time.perf_counter() - t0
     t0 = time.perf_counter()
     model = HertzCoupledModel(sc, profile=True)
     t_init = time.perf_counter() - t0
@@ -31,7 +37,7 @@ def main():
     print(f"track frequency content: pinned-pinned {fc['pinned_pinned_Hz']:.0f} Hz; 4 elements per wavelength "
           f"resolve vertical bending to {fc['vertical_bending_resolved_to_Hz']:.0f} Hz, lateral to "
           f"{fc['lateral_bending_resolved_to_Hz']:.0f} Hz")
-    print(f"set-up: {t_init:.2f} s")
+    print(f"first use in this process (kernels loaded or compiled): {t_first:.2f} s; set-up: {t_init:.2f} s")
     print(f"wall time per simulated second: {wall / args.seconds:.2f} s  (target <= 5 s; "
           f"{wall / n * 1e6:.0f} us per step)")
     total = sum(model.timing.values())
