@@ -1,7 +1,8 @@
 """Benchmark: the Hertz reference model on default.toml, 1 s of simulated running at Δt = 1e-4 s.
 
 Prints wall time per simulated second (target ≤ 5 s on one core), the DOF count, the track's frequency
-content and the time per component. The compiled kernels are loaded by a short run first, timed apart. Run: python benchmarks/bench_hertz_model.py [--seconds S]
+content and the time per component. The compiled kernels are loaded by a short run first, timed apart.
+Run: python benchmarks/bench_hertz_model.py [--seconds S]
 """
 import argparse
 import time
