@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from vehicle_track_fmu.config import load_scenario
+from vehicle_track_fmu.coupled_system import clear_shared_setup
 from vehicle_track_fmu.outputs import OUTPUT_NAMES
 from vehicle_track_fmu.simulator import Simulator
 
@@ -28,6 +29,7 @@ H_OUT = 0.002
 def timed(overrides, seconds):
     """(set-up wall time, stepping + output wall time) of one run."""
     sc = load_scenario("example1", overrides + [f"distance_m={seconds * SPEED + 1}", f"output_interval={H_OUT}"])
+    clear_shared_setup()                 # set up as the first model of a process does
     t0 = time.perf_counter()
     sim = Simulator(sc)
     t1 = time.perf_counter()

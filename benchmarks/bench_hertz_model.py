@@ -8,6 +8,7 @@ import argparse
 import time
 
 from vehicle_track_fmu.config import load_scenario
+from vehicle_track_fmu.coupled_system import clear_shared_setup
 from vehicle_track_fmu.hertz_coupling import HertzCoupledModel
 from vehicle_track_fmu.vehicle import N_DOF
 
@@ -23,6 +24,7 @@ def main():
     for _ in range(3):
         warm.step()
     t_first = time.perf_counter() - t0
+    clear_shared_setup()                 # set up as the first model of a process does
     t0 = time.perf_counter()
     model = HertzCoupledModel(sc, profile=True)
     t_init = time.perf_counter() - t0

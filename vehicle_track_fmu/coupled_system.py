@@ -21,7 +21,7 @@ from .compiled import kernel
 from .config import Scenario
 from .contact_geometry import ContactConstants, ContactGeometry, ContactTable
 from .creep import KalkerCoefficients
-from .irregularity import RailIrregularity
+from .irregularity import RailIrregularity, _periodic_sample
 from .normal_contact import hertz_ellipse, relative_curvatures, zhai_coefficient
 from .profiles import load_wheel_profile, read_profile
 from .track import Track
@@ -80,6 +80,13 @@ def _shared_contact_table(wheel_profile: str, rail_profile: str, R0: float, b0: 
     kalker = KalkerCoefficients(poisson)
     table = ContactTable(geometry, constants=lambda pts: contact_constants(pts, youngs_modulus, poisson, kalker))
     return geometry, table, wheel.name.startswith("conical")
+
+
+def clear_shared_setup() -> None:
+    """Forget the shared set-up (the next model builds its own, as the first one of a process does)."""
+    _shared_track.cache_clear()
+    _shared_contact_table.cache_clear()
+    _periodic_sample.cache_clear()
 
 
 def wheel_offsets(scenario: Scenario) -> np.ndarray:
