@@ -37,6 +37,7 @@ def test_example2_short(tmp_path):
     s = studies.example2(tmp_path, distance_m=170, hertz=False)
     c = s["constraint_3d_vs_2d"]
     assert c["Q_power_above_60Hz_db"] > 3.0
+    assert c["Q_power_60_150Hz_db"] > 3.0                # and below the band where 2 ms is numerical
     assert c["trochoid_range_ratio_L"] > 1.2
     assert abs(c["Q_power_2_60Hz_db"]) < 3.0            # the long waves act as in 2-D
     w3 = s["all_wheels"]["constraint_3d"]

@@ -30,6 +30,7 @@ HERTZ_OUTPUT_S = 5e-4           # s: Hertz outputs, averaged onto GRID_S
 HERTZ = ['contact_model="hertz"', "dt=1e-4", f"output_interval={HERTZ_OUTPUT_S}"]
 PSD_BANDS_HZ = [(2, 10), (10, 20), (20, 30), (30, 40), (40, 50), (50, 60)]
 HIGH_BAND_HZ = (60, 250)
+CLEAN_HIGH_BAND_HZ = (60, 150)    # Hz: above ~150 Hz a 2 ms constraint run's force spectrum is numerical
 STATIC_Q_N = 61.68e3            # N: static wheel load of the CRH-type car (the studies' vehicle)
 
 
@@ -217,7 +218,9 @@ def example2(out: Path, distance_m: float | None = None, hertz: bool = True) -> 
             spectra[(k, key)] = (f, P)
             hi = (f >= HIGH_BAND_HZ[0]) & (f < HIGH_BAND_HZ[1])
             lo = (f >= 2) & (f < 60)
+            clean = (f >= CLEAN_HIGH_BAND_HZ[0]) & (f < CLEAN_HIGH_BAND_HZ[1])
             summary[group][k] = {**signal_stats(x), "power_above_60Hz": float(trapezoid(P[hi], f[hi])),
+                                 "power_60_150Hz": float(trapezoid(P[clean], f[clean])),
                                  "power_2_60Hz": float(trapezoid(P[lo], f[lo]))}
         for side in ("L", "R"):
             _, s = _window(*on_grid(res, f"ws1.{side}.s_rail"))
@@ -239,6 +242,7 @@ def example2(out: Path, distance_m: float | None = None, hertz: bool = True) -> 
                                           summary["all_wheels"][f"{model}_2d"]["max_Q"]),
             "rms_Q_rel": _rel(q3["rms_dynamic"], q2["rms_dynamic"]),
             "Q_power_above_60Hz_db": float(10 * np.log10(q3["power_above_60Hz"] / q2["power_above_60Hz"])),
+            "Q_power_60_150Hz_db": float(10 * np.log10(q3["power_60_150Hz"] / q2["power_60_150Hz"])),
             "Q_power_2_60Hz_db": float(10 * np.log10(q3["power_2_60Hz"] / q2["power_2_60Hz"])),
             "trochoid_std_ratio_L": summary["trochoid"][f"{model}_3d.L"]["std_m"]
             / summary["trochoid"][f"{model}_2d.L"]["std_m"],
