@@ -48,6 +48,7 @@ from scipy.linalg.lapack import dgesv
 from .compiled import kernel
 from .config import Scenario
 from .coupled_system import ModelBreakdown, VehicleTrackSystem
+from .creep import she_ratio
 from .track import GeneralizedAlphaTrack, generalized_alpha_matrices
 from .vehicle import N_DOF
 from .wheel_rail import N_WHEELS, SIGMA, V_MIN, WHEELSET_OF_WHEEL, ContactForces, resolve_forces
@@ -512,12 +513,9 @@ def _secant_creep(xi, eta, spin, a, b, N_lag, C11, C22, C23, C33, G, friction, s
             for i in range(3):
                 F[c, i] = D[c, i, 0] * nu[c, 0] + D[c, i, 1] * nu[c, 1] + D[c, i, 2] * nu[c, 2]
             if she:
-                # Shen–Hedrick–Elkins: the linear forces scaled by F'/F (the same factor as creep.py's)
+                # Shen–Hedrick–Elkins: the linear forces scaled by F'/F
                 limit = friction * N_lag[w, z]
-                eps = 0.0
-                if limit > 0.0:
-                    u = min(math.hypot(F[c, 0], F[c, 1]) / limit, 1e6)
-                    eps = 1.0 - u / 3.0 + u * u / 27.0 if u < 3.0 else 1.0 / u
+                eps = she_ratio(min(math.hypot(F[c, 0], F[c, 1]) / limit, 1e6)) if limit > 0.0 else 0.0
                 for i in range(3):
                     F[c, i] *= eps
                     for j in range(3):

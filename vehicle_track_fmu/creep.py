@@ -160,6 +160,12 @@ def fastsim(xi, eta, spin, a, b, normal_force, G, friction, coeffs: KalkerCoeffi
 
 # ---- compiled per-contact kernels (numba when installed, see compiled.py) ------------------------
 @kernel
+def she_ratio(u):
+    """Shen–Hedrick–Elkins F'/F at u = F_linear / μN: 1 − u/3 + u²/27 below u = 3, 1/u above."""
+    return 1.0 - u / 3.0 + u * u / 27.0 if u < 3.0 else 1.0 / u
+
+
+@kernel
 def kalker_she_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, C33, G, friction, she):
     """One contact: Kalker's linear forces, saturated by Shen–Hedrick–Elkins when ``she``.
 
@@ -179,12 +185,8 @@ def kalker_she_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, C33, G,
         return Fx, Fy, Mz, f22
     F2 = Fx * Fx + Fy * Fy
     u = math.sqrt(F2) / max(friction * normal_force, 1e-12)
-    if u < 3.0:
-        sec = 1.0 - u / 3.0 + u * u / 27.0          # F'/F = 1 − u/3 + u²/27, u = F / μN
-        tan = (1.0 - u / 3.0) ** 2                  # dF'/dF
-    else:
-        sec = 1.0 / u
-        tan = 0.0
+    sec = she_ratio(u)                              # F'/F
+    tan = (1.0 - u / 3.0) ** 2 if u < 3.0 else 0.0  # dF'/dF
     cos2 = Fy * Fy / F2 if F2 > 0.0 else 1.0
     return Fx * sec, Fy * sec, Mz * sec, f22 * (tan * cos2 + sec * (1.0 - cos2))
 
