@@ -143,7 +143,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         self.F0 = -self.vehicle_load(f, geo, arm_signed)
         self.Fv_prev = np.zeros(N_DOF)              # F0 + contact forces: in balance at rest
         self.perfect_track = False
-        self.record(f, geo, irr, self.rail_extra(rail, idx), np.zeros(N_WHEELS))
+        self.record(f, geo, irr, self.rail_extra(interp, rail[0][0]), np.zeros(N_WHEELS))
 
     # ---- interface rows -------------------------------------------------------------------
     def _interface_rows(self, geo, arm_signed, dy, interp):
@@ -294,10 +294,8 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         f = ContactForces(N=Nn, Fxi=lam8[:, :, X], Feta=lam8[:, :, T], Ms=lam8[:, :, S], fx=fx, fy=fy, fz=fz,
                           xi=nu8[..., 0], eta=nu8[..., 1], spin=nu8[..., 2],
                           a=geo.const.a_unit * scale, b=geo.const.b_unit * scale, penetration=np.zeros_like(Nn))
-        _, Nw, Nv, _ = interp
-        a_ws1 = self.acc[idx[0]]
-        extra = {"rail_az_ws1_L": float(Nw[0] @ a_ws1), "rail_ay_ws1_L": float(Nv[0] @ a_ws1),
-                 "rail_w_ws1_L": float(Nw[0] @ u1[idx[0]])}
+        Nw = interp[1]
+        extra = self.rail_extra(interp, Nw[0] @ u1[idx[0]])         # displacement at t_{n+1}
         self.record(f, geo, irr, extra, self._irregularity_acceleration(geo, irr, f))
         if prof:
             t4 = time.perf_counter()

@@ -361,12 +361,13 @@ class VehicleTrackSystem:
             u = solver.solve(load)
         return u, load, N, interp
 
-    def rail_extra(self, rail, idx) -> dict:
-        """Rail outputs under wheelset 1, left: vertical and lateral acceleration, vertical displacement."""
-        _, Nw, Nv, _ = rail[6]
+    def rail_extra(self, interp, rail_w_ws1_L: float) -> dict:
+        """Rail outputs under wheelset 1, left: vertical and lateral acceleration (of the current track
+        state), and the given vertical displacement there [m]."""
+        idx, Nw, Nv, _ = interp
         ai = self.acc[idx[0]]
         return {"rail_az_ws1_L": float(Nw[0] @ ai), "rail_ay_ws1_L": float(Nv[0] @ ai),
-                "rail_w_ws1_L": float(rail[0][0])}
+                "rail_w_ws1_L": float(rail_w_ws1_L)}
 
     # ---- outputs ---------------------------------------------------------------------------
     def record(self, f, geo, irr, extra, a_irr=None):
