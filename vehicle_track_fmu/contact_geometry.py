@@ -95,7 +95,7 @@ class ContactGeometry:
         # flange zone: wheel points inwards of the first point steeper than FLANGE_SLOPE
         inner = (ew > 0) & (dzw > FLANGE_SLOPE)
         self.e_split = ew[np.argmax(inner)] if inner.any() else ew[-1] + 1.0
-        self.zone = (ew > self.e_split).astype(int)
+        self.flange_first = int(np.count_nonzero(ew <= self.e_split))   # ew ascending: tread, then flange
         self.gap_ref = 0.0
         self.gap_ref = float(self.search(np.zeros(1)).gap.min())
 
@@ -115,17 +115,16 @@ class ContactGeometry:
         n = de.size
         phi = np.zeros(n) if phi is None else np.broadcast_to(np.asarray(phi, float), (n,))
         psi = np.zeros(n) if psi is None else np.broadcast_to(np.asarray(psi, float), (n,))
-        radius = self.R0 + self.zw
         perturbed = rail_perturbation is not None
         rp = np.broadcast_to(rail_perturbation, (n, self.n_rail)) if perturbed else np.zeros((1, 1))
         gap, e_tape, sin_theta = _wheel_rail_gaps(de, phi, psi, rp, perturbed, self.ew, self.zw, self.dzw, self.R0,
-                                              self.b0, self.er0, self.step, self.zr, self.gap_ref)
-        return self._minima(gap, e_tape, sin_theta, radius, perturbed)
+                                                  self.b0, self.er0, self.step, self.zr, self.gap_ref)
+        return self._minima(gap, e_tape, sin_theta, perturbed)
 
-    def _minima(self, gap, e_tape, sin_theta, radius, perturbed) -> ContactPoints:
+    def _minima(self, gap, e_tape, sin_theta, perturbed) -> ContactPoints:
         """The point of minimum gap in each zone (tread, flange), refined by a parabola through its
         neighbours, with the geometry there (see :func:`_zone_minima`)."""
-        v = _zone_minima(gap, e_tape, sin_theta, radius, perturbed, self.zone, self.ew, self.zw, self.dzw, self.kw,
+        v = _zone_minima(gap, e_tape, sin_theta, perturbed, self.flange_first, self.ew, self.zw, self.dzw, self.kw,
                          self.dzr, self.kr, self.step, self.er0, self.rail_shift, self.b0, self.R0)
         return ContactPoints(*v)
 
@@ -237,11 +236,11 @@ def _interp_uniform(x, x0, step, f):
 
 
 @kernel
-def _zone_minima(gap, e_tape, sin_theta, radius, perturbed, zone, ew, zw, dzw, kw, dzr, kr, step, er0, rail_shift,
+def _zone_minima(gap, e_tape, sin_theta, perturbed, flange_first, ew, zw, dzw, kw, dzr, kr, step, er0, rail_shift,
                  b0, R0):
     """Contact points of n wheels (fields of ContactPoints, each (n, 2)) from the gaps (n, m).
 
-    Per zone (wheel points with zone == 0 tread, 1 flange, contiguous), the minimum gap point k is
+    Per zone (wheel points 0 … flange_first − 1 the tread, the rest the flange), the minimum gap point k is
     refined by the parabola through k − 1, k, k + 1 (fraction of a grid step, |frac| ≤ 1/2). The contact
     angle is the slope of the wheel profile there on a perturbed rail (the contact must match it), of the
     rail profile on the unperturbed one (smoother). A zone whose minimum lies on the tread/flange split
@@ -250,17 +249,11 @@ def _zone_minima(gap, e_tape, sin_theta, radius, perturbed, zone, ew, zw, dzw, k
     """
     n, m = gap.shape
     out = np.empty((9, n, 2))          # gap, e_wheel, s_rail, delta, radius, kappa_w, kappa_r, x_lead, arm
-    first, last = np.empty(2, np.int64), np.empty(2, np.int64)
-    first[0], last[1] = 0, m - 1
-    split = 0
-    while split < m and zone[split] == 0:
-        split += 1
-    last[0], first[1] = split - 1, split
     n_rail = dzr.size
     for a in range(n):
         at_split = np.zeros(2, np.bool_)
         for z in range(2):
-            k0, k1 = first[z], last[z]
+            k0, k1 = (0, flange_first - 1) if z == 0 else (flange_first, m - 1)
             kmin = k0
             for k in range(k0 + 1, k1 + 1):
                 if gap[a, k] < gap[a, kmin]:
@@ -281,7 +274,7 @@ def _zone_minima(gap, e_tape, sin_theta, radius, perturbed, zone, ew, zw, dzw, k
             out[4, a, z] = R0 + _interp_uniform(e_w, ew[0], step, zw)
             out[5, a, z] = _interp_uniform(e_w, ew[0], step, kw)
             out[6, a, z] = _interp_uniform(ir, 0.0, 1.0, kr)
-            out[7, a, z] = radius[k] * sin_theta[a, k]
+            out[7, a, z] = (R0 + zw[k]) * sin_theta[a, k]
             out[8, a, z] = b0 - e_w
         both = at_split[0] and at_split[1]
         tread_wins = out[0, a, 0] <= out[0, a, 1]
