@@ -51,11 +51,10 @@ from .coupled_system import ModelBreakdown, VehicleTrackSystem
 from .creep import she_ratio
 from .track import GeneralizedAlphaTrack, generalized_alpha_matrices
 from .vehicle import N_DOF
-from .wheel_rail import N_WHEELS, SIGMA, V_MIN, WHEELSET_OF_WHEEL, ContactForces, resolve_forces
+from .wheel_rail import N_WHEELS, SIGMA, V_MIN, WHEELSET_OF_WHEEL, ContactForces, rail_point_row, resolve_forces
 
 N_CONTACTS = 2 * N_WHEELS           # per wheel: tread and flange zone
 X, T, N, S = range(4)               # interface directions: longitudinal, tangent, normal, spin
-S_ = S                              # (the spin direction where S names a compliance matrix)
 CREEP = np.array([X, T, S])
 GAP_TOLERANCE = 1e-8                # m: an open contact closes when its gap would fall below −this
 MAX_ACTIVE_SET_PASSES = 3 * N_CONTACTS
@@ -374,8 +373,7 @@ def _interface_rows(radius, arm, x_lead, delta, Nw, Nv, Nphi, dy, head_height):
                 Jw[w, z, d, 3] = -cz * xl
                 Jw[w, z, d, 4] = cy * xl
                 for k in range(n_d):
-                    Jr[w, z, d, k] = (cy * (Nv[w, k] + head_height * Nphi[w, k])
-                                      + cz * (Nw[w, k] + dy[w, z] * Nphi[w, k]))
+                    Jr[w, z, d, k] = rail_point_row(cy, cz, Nw[w, k], Nv[w, k], Nphi[w, k], dy[w, z], head_height)
             Jw[w, z, S, 3], Jw[w, z, S, 4] = -sd, sig * cd
     return Jw, Jr
 
@@ -420,17 +418,18 @@ def _interface_compliance(k, Jw, Jr, Gr, Gv, one_minus_af):
 
 
 @kernel
-def _interface_system(k, S, D, P, e, g_n, F_pred):
-    """(L S + E_c) λ = F̃ − L e (see _solve_contacts): matrix (4m, 4m) and right-hand side (4m,)."""
+def _interface_system(k, compliance, D, P, e, g_n, F_pred):
+    """(L S + E_c) λ = F̃ − L e (see _solve_contacts), S the compliance: matrix (4m, 4m) and right-hand
+    side (4m,)."""
     m = k.size
     A = np.zeros((4 * m, 4 * m))
     rhs = np.empty(4 * m)
-    creep = (X, T, S_)
+    creep = (X, T, S)
     for i in range(m):
         c = k[i]
         # normal row: the gap closes
         for col in range(4 * m):
-            A[4 * i + N, col] = S[4 * i + N, col]
+            A[4 * i + N, col] = compliance[4 * i + N, col]
         rhs[4 * i + N] = -g_n[c] - e[c, N]
         # creep rows: λ_c − (−P D) (e_c + S_c λ) = F(ν*)
         for a in range(3):
@@ -440,7 +439,7 @@ def _interface_system(k, S, D, P, e, g_n, F_pred):
                 L = -P * D[c, a, b]
                 r -= L * e[c, creep[b]]
                 for col in range(4 * m):
-                    A[row, col] += L * S[4 * i + creep[b], col]
+                    A[row, col] += L * compliance[4 * i + creep[b], col]
             A[row, row] += 1.0
             rhs[row] = r
     return A, rhs

@@ -30,13 +30,12 @@ import time
 import numpy as np
 
 from .compiled import kernel
-
 from .config import Scenario
 from .coupled_system import VehicleTrackSystem
 from .normal_contact import hertz_force
 from .track import NODE_DOF, GeneralizedAlphaTrack
 from .vehicle import N_DOF
-from .wheel_rail import SIGMA, V_MIN, resolve_forces
+from .wheel_rail import SIGMA, V_MIN, rail_point_row, resolve_forces
 
 
 class HertzCoupledModel(VehicleTrackSystem):
@@ -116,7 +115,6 @@ class HertzCoupledModel(VehicleTrackSystem):
                 self.G_row0 = row0
         self.G_local_stack = np.stack(G_local)                # (types, rows, 10)
         self.G_cc_stack = np.stack(G_cc)                      # (types, 10, 10)
-        self._rows = np.arange(self.G_local_stack.shape[1])
 
     def step(self):
         dt = self.dt
@@ -189,7 +187,6 @@ class HertzCoupledModel(VehicleTrackSystem):
         self.u, self.v, self.acc = u1, v1, a1
 
 
-
 @kernel
 def _rail_tangent_response(delta, dy, Nw, Nv, Nphi, head_height, G_cc_stack, etype, u_star, u_hat, v_tilde,
                            v_pred, eta_pred, mobility_factor, gdc, V):
@@ -210,7 +207,7 @@ def _rail_tangent_response(delta, dy, Nw, Nv, Nphi, head_height, G_cc_stack, ety
         for z in range(n_z):
             sc, cc = SIGMA[w] * math.cos(delta[w, z]), math.sin(delta[w, z])
             for k in range(n_d):
-                B[w, z, k] = sc * (Nv[w, k] + head_height * Nphi[w, k]) + cc * (Nw[w, k] + dy[w, z] * Nphi[w, k])
+                B[w, z, k] = rail_point_row(sc, cc, Nw[w, k], Nv[w, k], Nphi[w, k], dy[w, z], head_height)
             S = 0.0
             vt_star = 0.0
             vt_pred = 0.0

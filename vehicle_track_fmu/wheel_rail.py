@@ -19,7 +19,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .compiled import kernel
-
 from .creep import KalkerCoefficients, fastsim, kalker_linear, lateral_creep_implicit, shen_hedrick_elkins
 
 N_WHEELS = 8
@@ -154,6 +153,13 @@ def _creepages(speed, V, R0, yd, zd, rolld, spind, yaw, yawd, radius, delta, arm
             # n_K = x × t = (0, -sin δ, σ cos δ); ω_wheel = (roll rate, Ω, yaw rate); rail rotation neglected
             spin[w, z] = (-Omega * sd + yawd[w] * sig * cd) / V
     return xi, eta, spin
+
+
+@kernel
+def rail_point_row(cy, cz, Nw, Nv, Nphi, dy, head_height):
+    """Velocity of the rail's contact point along the direction (0, cy, cz) per unit velocity of one rail
+    element DOF: head lateral v + h φ, contact vertical w + Δy φ, from that DOF's shape functions."""
+    return cy * (Nv + head_height * Nphi) + cz * (Nw + dy * Nphi)
 
 
 @kernel
