@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 from scipy.linalg import solve_banded
 
-from .config import ConfigError, IrregularityParams
+from .config import COMPONENTS, ConfigError, IrregularityParams
 
 Spectrum = Callable[[np.ndarray], np.ndarray]
 
@@ -262,8 +262,11 @@ def _periodic_sample(spectrum_name: str, seed: int, n_per: int, dx: float, band:
     only), so the cases of a sweep or the instances of an FMU on one track synthesise it once."""
     rng = np.random.default_rng(seed)
     out = {}
-    for c in ("vertical", "alignment", "cross_level", "gauge"):   # fixed order: reproducible
-        z, zs = synthesise(spectrum(spectrum_name, c), n_per, dx, band, rng, split_above=split)
+    for c in COMPONENTS:                        # fixed order: reproducible
+        if split > 0.0:
+            z, zs = synthesise(spectrum(spectrum_name, c), n_per, dx, band, rng, split_above=split)
+        else:                                   # all waves vary across the head: the short part is z
+            z = zs = synthesise(spectrum(spectrum_name, c), n_per, dx, band, rng)
         z.flags.writeable = False
         zs.flags.writeable = False
         out[c] = (z, zs)
@@ -292,7 +295,7 @@ class RailIrregularity:
             split = 2 * np.pi / params.cross_wavelength_max if math.isfinite(params.cross_wavelength_max) else 0.0
             periodic = _periodic_sample(sp, params.seed, n_per, dx, band, split)
             comp, short = {}, {}
-            for c in ("vertical", "alignment", "cross_level", "gauge"):
+            for c in COMPONENTS:
                 z, zs = periodic[c]
                 on = c in params.components
                 comp[c] = z[idx] * params.scale if on else np.zeros(n)
