@@ -43,7 +43,6 @@ import math
 import time
 
 import numpy as np
-from scipy.linalg.lapack import dgesv
 
 from .compiled import kernel
 from .config import Scenario
@@ -51,7 +50,7 @@ from .coupled_system import ModelBreakdown, VehicleTrackSystem
 from .creep import she_ratio
 from .track import GeneralizedAlphaTrack, generalized_alpha_matrices
 from .vehicle import N_DOF
-from .wheel_rail import N_WHEELS, SIGMA, V_MIN, WHEELSET_OF_WHEEL, ContactForces, rail_point_row, resolve_forces
+from .wheel_rail import N_WHEELS, SIGMA, V_MIN, ContactForces, rail_point_row, resolve_forces
 
 N_CONTACTS = 2 * N_WHEELS           # per wheel: tread and flange zone
 X, T, N, S = range(4)               # interface directions: longitudinal, tangent, normal, spin
@@ -80,9 +79,9 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         self.Kv_inv = np.linalg.inv(Keff)
         self.Rv = np.hstack([Ru, Rv, Ra])
         self.Kv_ws = self.Kv_inv[:, self.ws_dofs]                                  # (35, 20)
-        self.Gv = self.Kv_inv[np.ix_(self.ws_dofs, self.ws_dofs)].reshape(4, 5, 4, 5).transpose(0, 2, 1, 3)
+        self.Gv = np.ascontiguousarray(                                           # (4, 4, 5, 5)
+            self.Kv_inv[np.ix_(self.ws_dofs, self.ws_dofs)].reshape(4, 5, 4, 5).transpose(0, 2, 1, 3))
         self._rail_compliance()
-        self._blocks = {}
         n = self.track.n
         self.q, self.qd, self.qdd = np.zeros(N_DOF), np.zeros(N_DOF), np.zeros(N_DOF)
         self.u, self.v, self.acc = np.zeros(n), np.zeros(n), np.zeros(n)
@@ -158,32 +157,6 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         return _interface_rows(geo.radius, arm_signed, geo.x_lead, geo.delta, Nw, Nv, Nphi, dy,
                                self.sc.track.head_height)
 
-    def _compliance(self, k, Jw, Jr, idx):
-        """S (4m, 4m) for the contacts k (m,): relative displacement at t_{n+1} per unit contact force,
-        (1 − αf) J K_eff⁻¹ Jᵀ, from the precomputed compliances of vehicle and track."""
-        Gr, Gv = self._compliance_blocks(k, idx)
-        return _interface_compliance(k, Jw, Jr, Gr, Gv, 1 - self.af)
-
-    def _compliance_blocks(self, k, idx):
-        """K_eff⁻¹ blocks among the contacts k: rail (m, 10, m·10) over their elements' DOFs and vehicle
-        (m, m, 5, 5) over their wheelsets' DOFs. They repeat every sleeper bay (the window moves with
-        the vehicle), so they are cached by the contact set and the elements under the wheels."""
-        key = (k.tobytes(), idx[:, 0].tobytes())
-        hit = self._blocks.get(key)
-        if hit is not None:
-            return hit
-        wheel = k // 2
-        cp = self.cand_pos[idx[wheel]]                                   # (m, 10)
-        if (cp < 0).any():
-            raise RuntimeError("a wheel left the precomputed rail compliance range (window bookkeeping)")
-        Gr = self.G_cand[cp[:, :, None], cp.ravel()[None, None, :]]
-        ws = WHEELSET_OF_WHEEL[wheel]
-        Gv = self.Gv[ws[:, None], ws[None, :]]
-        if len(self._blocks) > 4096:                                     # bounded (contact sets vary)
-            self._blocks.clear()
-        self._blocks[key] = (Gr, Gv)
-        return Gr, Gv
-
     def _creep_at_prediction(self, kin, geo, N_lag, arm_signed, irr, dy):
         """Creepages ν* (16, 3), creep forces F(ν*) (16, 3) and the secant creep stiffness D (16, 3, 3).
 
@@ -242,37 +215,26 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         g_n = (gap * np.cos(geo.delta)).ravel()                         # normal gap at the prediction
         P = gam / (beta * dt * max(self.V, V_MIN))                      # displacement → creepage
         active = self.active.ravel() | (g_n <= 0.0)
-        opening_only = False
-        for passes in range(1, MAX_ACTIVE_SET_PASSES + 2 * N_CONTACTS + 1):
-            k = np.nonzero(active)[0]
-            lam, rel_k = self._solve_contacts(k, g_n, e, Jw, Jr, idx, D, F_pred, P)
-            # apply the contact forces: vehicle through its K_eff⁻¹ columns, track by a second solve
-            lam8 = lam.reshape(N_WHEELS, 2, 4)
-            gen_ws, load = _contact_loads(Jw, Jr, lam8, idx, self.track.n)   # the rail takes −λ
-            q1 = q_star + (1 - af) * (self.Kv_ws @ gen_ws)
-            u1 = u_star + (1 - af) * ga.solve(load)
-            # the open contacts' gaps after the step (linearised at the prediction)
-            gap_after = g_n + _relative_motion(Jw, Jr, q1 - q_pred, self.wheel_dofs, u1, idx, u_pred)[:, N]
-            pulling = active & (lam[:, N] < 0.0)
-            closing = ~active & (gap_after < -GAP_TOLERANCE) & (not opening_only)
-            violated = np.nonzero(pulling | closing)[0]
-            if violated.size == 0:
-                break
-            if passes == MAX_ACTIVE_SET_PASSES and not opening_only:
-                # no consistent set found (the creep rows make the problem non-symmetric): from here
-                # only open pulling contacts, which ends within 16 passes with Q ≥ 0 (a gap may stay
-                # slightly closed; the next step's gap corrects it)
-                opening_only = True
-                self.active_set_fallbacks += 1
-            # Murty's least-index rule: change one contact per pass (the first violating one), which
-            # cannot cycle for the normal problem (S_nn is positive definite); changing all at once
-            # cycles at two-point contact (tread opens as the flange closes, and back)
-            active[violated[0]] = not active[violated[0]]
+        cp = self.cand_pos[idx]
+        if cp.min() < 0:
+            raise RuntimeError("a wheel left the precomputed rail compliance range (window bookkeeping)")
+        try:
+            lam, rel, closed, passes, fallback = _active_set(
+                active, g_n, e, Jw, Jr, cp, self.G_cand, self.Gv, D, F_pred, P, 1 - af, MAX_ACTIVE_SET_PASSES,
+                GAP_TOLERANCE)
+        except np.linalg.LinAlgError as exc:
+            raise np.linalg.LinAlgError(f"at t = {self.t:.4f} s the contact interface system is singular") from exc
+        self.active_set_passes = passes
+        self.active_set_fallbacks += fallback
         if np.abs(lam[:, N]).max() > FORCE_BREAKDOWN * self.static_load:
             raise ModelBreakdown(f"at t = {self.t:.4f} s the contact solve gives a normal force of "
                                  f"{np.abs(lam[:, N]).max() / 1e3:.0f} kN (> {FORCE_BREAKDOWN} × the static load): "
                                  "the model has left its range (violent flange contact or derailment)")
-        self.active_set_passes = passes
+        # apply the contact forces: vehicle through its K_eff⁻¹ columns, track by a second solve
+        lam8 = lam.reshape(N_WHEELS, 2, 4)
+        gen_ws, load = _contact_loads(Jw, Jr, lam8, idx, self.track.n)   # the rail takes −λ
+        q1 = q_star + (1 - af) * (self.Kv_ws @ gen_ws)
+        u1 = u_star + (1 - af) * ga.solve(load)
         t3 = time.perf_counter() if prof else 0.0
         qdd1 = c0 * (q1 - q_hat)
         self.qd = qd_tilde + gam * dt * qdd1
@@ -282,8 +244,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         Fv[self.ws_dofs] += gen_ws
         self.Fv_prev = Fv
         # outputs: forces, creepages at t_{n+1} (the linearisation's), contact ellipses at the new N
-        nu = nu_pred.copy()
-        nu[k] += P * rel_k[:, CREEP]                                    # creepages at t_{n+1}
+        nu = nu_pred + P * rel[:, CREEP] * closed[:, None]                # creepages at t_{n+1}
         self.lam = lam8
         self.active = lam8[:, :, N] > 0
         Nn = lam8[:, :, N]
@@ -301,25 +262,6 @@ class ConstraintCoupledModel(VehicleTrackSystem):
             self.timing["contact_geometry"] += t1 - t0
             self.timing["track"] += t2 - t1 + (t4 - t3)
             self.timing["normal_and_creep"] += t3 - t2
-
-    def _solve_contacts(self, k, g_n, e, Jw, Jr, idx, D, F_pred, P):
-        """Contact forces (16, 4) at t_{n+1} with the contacts k closed (g = 0), and their J ΔX (m, 4).
-
-        Unknowns per closed contact λ = (Fξ, Fη, N, Ms). Normal rows: g + e_n + S_n λ = 0. Creep rows:
-        λ_c = F_c(ν*) + D (ν − ν*), with ν − ν* = P (e_c + S_c λ). In one matrix, with L = diag per
-        contact (1 on the normal, −P D on the creep components): (L S + E_c) λ = F̃ − L e.
-        """
-        lam = np.zeros((N_CONTACTS, 4))
-        m = k.size
-        if m == 0:
-            return lam, np.zeros((0, 4))
-        S = self._compliance(k, Jw, Jr, idx)
-        A, rhs = _interface_system(k, S, D, P, e, g_n, F_pred)
-        _, _, x, info = dgesv(A, rhs, overwrite_a=1, overwrite_b=0)
-        if info != 0:
-            raise np.linalg.LinAlgError(f"contact interface system is singular (dgesv info {info})")
-        lam[k] = x.reshape(m, 4)
-        return lam, e[k] + (S @ x).reshape(m, 4)
 
     def _irregularity_acceleration(self, geo, irr, f):
         """a_irr = d²r/dt² at the moving contact point (8,): v² r_xx + 2 v ṡ r_xs + ṡ² r_ss + s̈ r_s.
@@ -379,10 +321,12 @@ def _interface_rows(radius, arm, x_lead, delta, Nw, Nv, Nphi, dy, head_height):
 
 
 @kernel
-def _interface_compliance(k, Jw, Jr, Gr, Gv, one_minus_af):
-    """S (4m, 4m) = (1 − αf) J K_eff⁻¹ Jᵀ among the closed contacts k (m,): rail part from the element
-    blocks Gr (m, 10, m·10), vehicle part from the wheelset blocks Gv (m, m, 5, 5). Only the t and n
-    rows of J_rail are nonzero (the rail moves laterally and vertically)."""
+def _interface_compliance(k, Jw, Jr, cp, G_cand, Gv, one_minus_af):
+    """S (4m, 4m) = (1 − αf) J K_eff⁻¹ Jᵀ among the closed contacts k (m,).
+
+    Rail part from the track's K_eff⁻¹ among the candidate rail DOFs G_cand, at the positions cp (8, 10)
+    of each wheel's element DOFs; vehicle part from the wheelset blocks Gv (4, 4, 5, 5). Only the t and
+    n rows of J_rail are nonzero (the rail moves laterally and vertically)."""
     m = k.size
     n_z = Jw.shape[1]
     n_d = Jr.shape[3]
@@ -397,13 +341,14 @@ def _interface_compliance(k, Jw, Jr, Gr, Gv, one_minus_af):
                 for e in range(2):
                     acc = 0.0
                     for q in range(n_d):
-                        acc += Gr[i, p, j * n_d + q] * Jr[wj, zj, T + e, q]
+                        acc += G_cand[cp[wi, p], cp[wj, q]] * Jr[wj, zj, T + e, q]
                     GJr[i * n_d + p, e] = acc
+            Gij = Gv[wi // 2, wj // 2]
             for p in range(5):
                 for e in range(4):
                     acc = 0.0
                     for q in range(5):
-                        acc += Gv[i, j, p, q] * Jw[wj, zj, e, q]
+                        acc += Gij[p, q] * Jw[wj, zj, e, q]
                     GJw[p, e] = acc
             for d in range(4):
                 for e in range(4):
@@ -415,6 +360,102 @@ def _interface_compliance(k, Jw, Jr, Gr, Gv, one_minus_af):
                             acc += Jr[wi, zi, d, p] * GJr[i * n_d + p, e - T]
                     S[4 * i + d, 4 * j + e] = one_minus_af * acc
     return S
+
+
+@kernel
+def _contact_response(lam, Jw, Jr, cp, G_cand, Gv, one_minus_af):
+    """J ΔX (16, 4) the contact forces λ (16, 4) cause at every contact: (1 − αf) J K_eff⁻¹ Jᵀ λ, with
+    the rail taking −λ (vehicle part from Gv, rail part from G_cand as in _interface_compliance)."""
+    n_w, n_z, n_d = Jw.shape[0], Jw.shape[1], Jr.shape[3]
+    gen = np.zeros((n_w // 2, 5))                 # generalised forces on the wheelsets
+    load = np.zeros((n_w, n_d))                   # on each wheel's rail element DOFs (the rail takes −λ)
+    for w in range(n_w):
+        for z in range(n_z):
+            c = w * n_z + z
+            for d in range(4):
+                for p in range(5):
+                    gen[w // 2, p] += Jw[w, z, d, p] * lam[c, d]
+                for p in range(n_d):
+                    load[w, p] -= Jr[w, z, d, p] * lam[c, d]
+    dq = np.zeros((n_w // 2, 5))
+    for a in range(n_w // 2):
+        for b in range(n_w // 2):
+            for p in range(5):
+                acc = 0.0
+                for q in range(5):
+                    acc += Gv[a, b, p, q] * gen[b, q]
+                dq[a, p] += acc
+    du = np.zeros((n_w, n_d))
+    for w in range(n_w):
+        for p in range(n_d):
+            acc = 0.0
+            for w2 in range(n_w):
+                for q in range(n_d):
+                    acc += G_cand[cp[w, p], cp[w2, q]] * load[w2, q]
+            du[w, p] = acc
+    rel = np.zeros((n_w * n_z, 4))
+    for w in range(n_w):
+        for z in range(n_z):
+            for d in range(4):
+                g = 0.0
+                for p in range(5):
+                    g += Jw[w, z, d, p] * dq[w // 2, p]
+                for p in range(n_d):
+                    g -= Jr[w, z, d, p] * du[w, p]
+                rel[w * n_z + z, d] = one_minus_af * g
+    return rel
+
+
+@kernel
+def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_af, max_passes, gap_tolerance):
+    """Contact forces λ (16, 4) at t_{n+1} and the active set: closed contacts (g = 0, N ≥ 0), open
+    ones with gap ≥ 0 after the step.
+
+    Per pass, with the contacts k closed: unknowns λ = (Fξ, Fη, N, Ms) per closed contact; normal rows
+    g + e_n + S_n λ = 0; creep rows λ_c = F_c(ν*) + D (ν − ν*), ν − ν* = P (e_c + S_c λ); in one matrix,
+    with L = diag per contact (1 on the normal, −P D on the creep components): (L S + E_c) λ = F̃ − L e.
+    Then the contacts' relative motion e + J ΔX (16, 4) after the step, and the first violating contact
+    (a closed one pulling, N < 0, or an open one closing, gap < −tolerance) changes state (Murty's
+    least-index rule: one per pass, which cannot cycle for the normal problem, S_nn being positive
+    definite; changing all at once cycles at two-point contact, tread opening as the flange closes).
+    After ``max_passes`` without a consistent set (the creep rows make the problem non-symmetric) only
+    pulling contacts open, which ends within 16 more passes with N ≥ 0 (a gap may stay slightly closed;
+    the next step's gap corrects it). Returns λ, e + J ΔX, the closed set, passes, fallback used.
+    """
+    n_c = active.size
+    active = active.copy()
+    opening_only = False
+    fallback = False
+    lam = np.zeros((n_c, 4))
+    rel = e.copy()
+    passes = 0
+    for passes in range(1, max_passes + 2 * n_c + 1):
+        k = np.nonzero(active)[0]
+        lam[:, :] = 0.0
+        if k.size > 0:
+            S = _interface_compliance(k, Jw, Jr, cp, G_cand, Gv, one_minus_af)
+            A, rhs = _interface_system(k, S, D, P, e, g_n, F_pred)
+            x = np.linalg.solve(A, rhs)             # raises LinAlgError if singular
+            for i in range(k.size):
+                for d in range(4):
+                    lam[k[i], d] = x[4 * i + d]
+        rel = e + _contact_response(lam, Jw, Jr, cp, G_cand, Gv, one_minus_af)
+        first = -1
+        for c in range(n_c):
+            if active[c]:
+                violated = lam[c, N] < 0.0
+            else:
+                violated = (not opening_only) and g_n[c] + rel[c, N] < -gap_tolerance
+            if violated:
+                first = c
+                break
+        if first < 0:
+            break
+        if passes == max_passes and not opening_only:
+            opening_only = True
+            fallback = True
+        active[first] = not active[first]
+    return lam, rel, active, passes, fallback
 
 
 @kernel
