@@ -59,10 +59,8 @@ def test_normal_constraint_rows_match_the_contact_search():
     m = Simulator(load_scenario("smooth", CONSTRAINT + ["speed_kmh=0", "distance_m=1"])).model
     interp = m.rail_interpolation()
     idx = interp[0]
-    rail = m.rail_at_wheels(np.zeros(idx.shape), np.zeros(idx.shape), interp)
-
     def normal_gap(q):
-        kin = m.wheel_kinematics(q, np.zeros_like(q), m.z_static, rail)
+        kin = m.wheel_kinematics(q, np.zeros_like(q), m.z_static, np.zeros(idx.shape), np.zeros(idx.shape), interp)
         geo, gap, arm, dy = m.contact_geometry(kin, m.irregularity_at_wheels())
         return gap, geo, arm, dy
 

@@ -130,8 +130,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         self.u = u
         self.track_stepper.f_prev = load
         zero = np.zeros(idx.shape)
-        rail = self.rail_at_wheels(u[idx], zero, interp)
-        kin = self.wheel_kinematics(self.q, self.qd, self.z_static, rail)
+        kin = self.wheel_kinematics(self.q, self.qd, self.z_static, u[idx], zero, interp)
         irr = self.irregularity_at_wheels()
         geo, gap, arm_signed, dy = self.contact_geometry(kin, irr)
         self.active = N_static > 0
@@ -141,7 +140,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         self.F0 = -self.vehicle_load(f, geo, arm_signed)
         self.Fv_prev = np.zeros(N_DOF)              # F0 + contact forces: in balance at rest
         self.perfect_track = False
-        self.record(f, geo, irr, self.rail_extra(interp, rail[0][0]), np.zeros(N_WHEELS))
+        self.record(f, geo, irr, self.rail_extra(interp, kin.rail_w[0]), np.zeros(N_WHEELS))
 
     # ---- interface rows -------------------------------------------------------------------
     def _interface_rows(self, geo, arm_signed, dy, interp):
@@ -197,8 +196,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         u_i, v_i, a_i = self.u[idx], self.v[idx], self.acc[idx]
         u_pred = u_i + dt * v_i + 0.5 * dt * dt * a_i
         v_pred = v_i + dt * a_i
-        rail = self.rail_at_wheels(u_pred, v_pred, interp)
-        kin = self.wheel_kinematics(q_pred, qd_pred, self.z_static, rail)
+        kin = self.wheel_kinematics(q_pred, qd_pred, self.z_static, u_pred, v_pred, interp)
         irr = self.irregularity_at_wheels()
         geo, gap, arm_signed, dy = self.contact_geometry(kin, irr)
         nu_pred, F_pred, D, _, _ = self._creep_at_prediction(kin, geo, self.lam[:, :, N], arm_signed, irr, dy)

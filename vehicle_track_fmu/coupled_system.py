@@ -209,20 +209,13 @@ class VehicleTrackSystem:
         """Interpolation (idx, Nw, Nv, Nphi) of the rail element under each of the eight wheels."""
         return self.track.rail_interpolation(self.wheel_x() - self.x_w0, self.rail_index)
 
-    @staticmethod
-    def rail_at_wheels(ui, vi, interp):
-        """Rail centre-line w, ẇ, v, v̇, φ, φ̇ at the contact sections from gathered DOFs u[idx], v[idx]."""
+    def wheel_kinematics(self, q, qd, z_offset, ui, vi, interp) -> WheelKinematics:
+        """Each wheel's wheelset motion [y, z, φ, β, ψ] from the vehicle state (q, q̇) and the rail
+        centre line (w, v, φ and rates) at its contact section from the gathered rail DOFs ui = u[idx],
+        vi = u̇[idx]; z_offset (4,): the wheelsets' heights at rest."""
         _, Nw, Nv, Nphi = interp
-        return _rail_at_sections(Nw, Nv, Nphi, ui, vi) + (interp,)
-
-    def wheel_kinematics(self, q, qd, z_offset, rail) -> WheelKinematics:
-        w, wd, vv, vd, ph, phd, _ = rail
-        Q = q[self.wheel_dofs]                          # (8, 5): each wheel's wheelset [y, z, φ, β, ψ]
-        Qd = qd[self.wheel_dofs]
-        return WheelKinematics(
-            y=Q[:, 0], yd=Qd[:, 0], z=Q[:, 1] + z_offset[WHEELSET_OF_WHEEL], zd=Qd[:, 1], roll=Q[:, 2],
-            rolld=Qd[:, 2], spind=Qd[:, 3], yaw=Q[:, 4], yawd=Qd[:, 4], rail_w=w, rail_wd=wd, rail_v=vv,
-            rail_vd=vd, rail_phi=ph, rail_phid=phd, speed=self.V)
+        k = _wheel_motion(q, qd, z_offset, self.wheel_dofs, Nw, Nv, Nphi, ui, vi)
+        return WheelKinematics(*k, speed=self.V)
 
     def contact_constants(self, geo) -> ContactConstants:
         """Load-independent Hertz ellipse, exact Hertz coefficient and Kalker coefficients of contacts."""
@@ -343,8 +336,7 @@ class VehicleTrackSystem:
         idx = interp[0]
         zero = np.zeros(idx.shape)
         for _ in range(4):
-            rail = self.rail_at_wheels(u[idx], zero, interp)
-            kin = self.wheel_kinematics(np.zeros(N_DOF), np.zeros(N_DOF), np.zeros(4), rail)
+            kin = self.wheel_kinematics(np.zeros(N_DOF), np.zeros(N_DOF), np.zeros(4), u[idx], zero, interp)
             irr = self.irregularity_at_wheels()
             geo, gap, arm_signed, dy = self.contact_geometry(kin, irr)
             active = gap <= gap.min(axis=1, keepdims=True) + 1e-12
@@ -405,20 +397,27 @@ def _copy_last(last: dict) -> dict:
 
 
 @kernel
-def _rail_at_sections(Nw, Nv, Nphi, ui, vi):
-    """Rail centre line w, ẇ, v, v̇, φ, φ̇ (8,) at the contact sections: shape-function rows (8, 10)
-    times the element DOFs u[idx], v[idx] (8, 10)."""
+def _wheel_motion(q, qd, z_offset, wheel_dofs, Nw, Nv, Nphi, ui, vi):
+    """Rows (15, 8) of WheelKinematics per wheel: y, ẏ, z (+ z_offset of its wheelset), ż, φ, φ̇, β̇, ψ,
+    ψ̇ of its wheelset, then the rail centre line w, ẇ, v, v̇, φ, φ̇ at its contact section (shape-function
+    rows (8, 10) times the element DOFs ui, vi (8, 10))."""
     n, n_d = Nw.shape
-    w, wd, v, vd, ph, phd = (np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
-    for k in range(n):
+    k = np.zeros((15, n))
+    for w in range(n):
+        d = wheel_dofs[w]
+        k[0, w], k[1, w] = q[d[0]], qd[d[0]]
+        k[2, w], k[3, w] = q[d[1]] + z_offset[w // 2], qd[d[1]]
+        k[4, w], k[5, w] = q[d[2]], qd[d[2]]
+        k[6, w] = qd[d[3]]
+        k[7, w], k[8, w] = q[d[4]], qd[d[4]]
         for j in range(n_d):
-            w[k] += Nw[k, j] * ui[k, j]
-            wd[k] += Nw[k, j] * vi[k, j]
-            v[k] += Nv[k, j] * ui[k, j]
-            vd[k] += Nv[k, j] * vi[k, j]
-            ph[k] += Nphi[k, j] * ui[k, j]
-            phd[k] += Nphi[k, j] * vi[k, j]
-    return w, wd, v, vd, ph, phd
+            k[9, w] += Nw[w, j] * ui[w, j]
+            k[10, w] += Nw[w, j] * vi[w, j]
+            k[11, w] += Nv[w, j] * ui[w, j]
+            k[12, w] += Nv[w, j] * vi[w, j]
+            k[13, w] += Nphi[w, j] * ui[w, j]
+            k[14, w] += Nphi[w, j] * vi[w, j]
+    return k
 
 
 @kernel

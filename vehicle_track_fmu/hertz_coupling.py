@@ -65,8 +65,7 @@ class HertzCoupledModel(VehicleTrackSystem):
     def _contact(self, q, qd, ui, vi, interp):
         """Everything from state to forces, at the gathered rail DOFs ui = u[idx], vi = v[idx]."""
         t0 = time.perf_counter() if self.profile else 0.0
-        rail = self.rail_at_wheels(ui, vi, interp)
-        kin = self.wheel_kinematics(q, qd, self.z_static, rail)
+        kin = self.wheel_kinematics(q, qd, self.z_static, ui, vi, interp)
         irr = self.irregularity_at_wheels()
         geo, gap, arm_signed, dy = self.contact_geometry(kin, irr)
         t1 = time.perf_counter() if self.profile else 0.0
@@ -79,7 +78,7 @@ class HertzCoupledModel(VehicleTrackSystem):
             t2 = time.perf_counter()
             self.timing["contact_geometry"] += t1 - t0
             self.timing["normal_and_creep"] += t2 - t1
-        return f, geo, arm_signed, dy, rail, irr
+        return f, geo, arm_signed, dy, kin, irr
 
     def _static_equilibrium(self):
         """Rest state on the perfect track under the static wheel loads, Hertz approach included.
@@ -93,11 +92,11 @@ class HertzCoupledModel(VehicleTrackSystem):
         idx = interp[0]
         self.u = u
         self.track_stepper.f_prev = load
-        f, geo, arm_signed, dy, rail, irr = self._contact(self.q, self.qd, u[idx], np.zeros(idx.shape), interp)
+        f, geo, arm_signed, dy, kin, irr = self._contact(self.q, self.qd, u[idx], np.zeros(idx.shape), interp)
         self.F0 = -self.vehicle_load(f, geo, arm_signed)      # gravity + suspension preload
         self.perfect_track = False
         self.qdd[:] = 0.0
-        self.record(f, geo, irr, self.rail_extra(interp, rail[0][0]))
+        self.record(f, geo, irr, self.rail_extra(interp, kin.rail_w[0]))
 
     # ---------------------------------------------------------------------------------------
     def _prepare_local_compliance(self):
@@ -135,7 +134,7 @@ class HertzCoupledModel(VehicleTrackSystem):
         u_pred = u_i + dt * v_i + 0.5 * dt * dt * a_i
         v_pred = v_i + dt * a_i
         t1 = time.perf_counter() if prof else 0.0
-        f, geo, arm_signed, dy, rail, irr = self._contact(self.q, self.qd, u_pred, v_pred, interp)
+        f, geo, arm_signed, dy, kin, irr = self._contact(self.q, self.qd, u_pred, v_pred, interp)
         t2 = time.perf_counter() if prof else 0.0
         self._advance_track(f, geo, dy, interp, v_pred, u_i, v_i, a_i)
         t3 = time.perf_counter() if prof else 0.0
@@ -143,7 +142,7 @@ class HertzCoupledModel(VehicleTrackSystem):
         self.qdd_prev = self.qdd
         self.qdd = F * self.Minv
         t4 = time.perf_counter() if prof else 0.0
-        self.record(f, geo, irr, self.rail_extra(interp, rail[0][0]))
+        self.record(f, geo, irr, self.rail_extra(interp, kin.rail_w[0]))
         if prof:
             self.timing["other"] += (t1 - t0) + (time.perf_counter() - t4)
             self.timing["track"] += t3 - t2
