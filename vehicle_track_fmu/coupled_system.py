@@ -223,11 +223,9 @@ class VehicleTrackSystem:
 
     def contact_geometry(self, kin: WheelKinematics, irr):
         """Contact points per wheel and zone, and the vertical gap including all motions [m]."""
-        h_head = self.sc.track.head_height
-        y_rail_head = kin.rail_v + h_head * kin.rail_phi + irr["y"]
-        phi_loc = SIGMA * kin.roll
-        de = SIGMA * (kin.y - y_rail_head)
-        if np.abs(de).max() > self.de_limit:
+        tp = self.sc.track
+        de, phi_loc, de_max = _lateral_shift(kin.y, kin.roll, kin.rail_v, kin.rail_phi, irr["y"], tp.head_height)
+        if de_max > self.de_limit:
             w = int(np.argmax(np.abs(de)))
             raise Derailment(f"at t = {self.t:.4f} s wheel {WHEEL_NAMES[w]} is {de[w] * 1e3:+.1f} mm across the rail "
                              f"(contact geometry covers ±{self.de_limit * 1e3:.0f} mm): it climbs or leaves the "
@@ -237,14 +235,11 @@ class VehicleTrackSystem:
             pert = (irr["r"] - irr["c"])[:, None] + irr["c"][:, None] * self.cross_w_grid[None, :]
             geo = self.geometry.search(de, phi_loc, SIGMA * kin.yaw, pert)
             const = self.contact_constants(geo)
-            gap = geo.gap
         else:
             geo, const = self.table.lookup(de - self.R0 * phi_loc)
-            gap = geo.gap + geo.arm * phi_loc[:, None] - irr["r"][:, None]
-        # rail surface under the contact moves with the rail centre line and its roll
-        dy = Y_SIDE[:, None] * (self.b0 - geo.e_wheel - self.sc.track.rail_half_spacing)
-        gap = gap - kin.z[:, None] + kin.rail_w[:, None] + dy * kin.rail_phi[:, None]
-        arm_signed = Y_SIDE[:, None] * geo.arm
+        # the table's gap is of an unrolled wheel over the unperturbed rail: roll and irregularity added
+        gap, dy, arm_signed = _contact_gap(geo.gap, geo.arm, geo.e_wheel, phi_loc, irr["r"], not self.is_3d, kin.z,
+                                           kin.rail_w, kin.rail_phi, self.b0, tp.rail_half_spacing)
         geo.const = const
         geo.const_tuple = (const.C11, const.C22, const.C23, const.C33)
         return geo, gap, arm_signed, dy
@@ -260,11 +255,8 @@ class VehicleTrackSystem:
         c = geo.const
         scale = np.cbrt(np.maximum(N, 1.0))
         a, b = c.a_unit * scale, c.b_unit * scale
-        head_vd = kin.rail_vd + self.sc.track.head_height * kin.rail_phid
-        contact_wd = kin.rail_wd[:, None] + dy * kin.rail_phid[:, None]
-        xi, eta, spin = creepages(kin, geo.radius, geo.delta, self.r_roll, arm_signed,
-                                  self.V * irr["y_x"] + irr["y_rate_in"], self.V * irr["r_x"] + irr["r_rate_in"],
-                                  head_vd, contact_wd)
+        xi, eta, spin = creepages(kin, geo.radius, geo.delta, self.r_roll, arm_signed, dy, self.sc.track.head_height,
+                                  irr["y_x"], irr["y_rate_in"], irr["r_x"], irr["r_rate_in"])
         return a, b, xi, eta, spin
 
     def normal_contact_forces(self, kin, geo, N, arm_signed, irr, dy):
@@ -394,6 +386,43 @@ def _copy_last(last: dict) -> dict:
     for k, v in last.items():
         out[k] = {kk: vv.copy() for kk, vv in v.items()} if isinstance(v, dict) else _copied(v)
     return out
+
+
+@kernel
+def _lateral_shift(y, roll, rail_v, rail_phi, irr_y, head_height):
+    """Each wheel's shift de (8,) across its rail head (towards the track centre +), the wheelset roll
+    in the wheel's frame φ_loc (8,), and max |de|: from the wheelset y, φ and the rail head's lateral
+    position (centre line + h φ_rail + alignment irregularity) [m, rad]."""
+    n = y.size
+    de, phi_loc = np.empty(n), np.empty(n)
+    de_max = 0.0
+    for w in range(n):
+        de[w] = SIGMA[w] * (y[w] - (rail_v[w] + head_height * rail_phi[w] + irr_y[w]))
+        phi_loc[w] = SIGMA[w] * roll[w]
+        de_max = max(de_max, abs(de[w]))
+    return de, phi_loc, de_max
+
+
+@kernel
+def _contact_gap(gap_geometry, arm, e_wheel, phi_loc, irr_r, from_table, z, rail_w, rail_phi, b0,
+                 rail_half_spacing):
+    """Vertical gap (8, 2) of each contact including all motions, the contact's offset Δy from the
+    rail centre line and its signed arm (track-frame y from the wheelset centre) [m].
+
+    gap = gap_geometry (+ arm φ_loc − r for a table of the unrolled wheel over the unperturbed rail)
+    − z_wheelset + w_rail + Δy φ_rail: the rail surface under the contact moves with the centre line
+    and its roll."""
+    n_w, n_z = gap_geometry.shape
+    gap, dy, arm_signed = np.empty((n_w, n_z)), np.empty((n_w, n_z)), np.empty((n_w, n_z))
+    for w in range(n_w):
+        for c in range(n_z):
+            g = gap_geometry[w, c]
+            if from_table:
+                g = g + arm[w, c] * phi_loc[w] - irr_r[w]
+            dy[w, c] = Y_SIDE[w] * (b0 - e_wheel[w, c] - rail_half_spacing)
+            gap[w, c] = g - z[w] + rail_w[w] + dy[w, c] * rail_phi[w]
+            arm_signed[w, c] = Y_SIDE[w] * arm[w, c]
+    return gap, dy, arm_signed
 
 
 @kernel

@@ -121,21 +121,23 @@ class ContactForces:
     penetration: np.ndarray
 
 
-def creepages(kin: WheelKinematics, radius, delta, R0: float, arm_signed, irr_rate_y, irr_rate_z,
-              rail_head_vd, rail_contact_wd):
+def creepages(kin: WheelKinematics, radius, delta, R0: float, arm_signed, dy, head_height: float,
+              irr_y_x, irr_y_rate, irr_r_x, irr_r_rate):
     """Kalker creepages (ξ, η, spin) per wheel and zone (geometry arrays (8, 2)).
 
-    ``arm_signed``: track-frame y of the contact relative to the wheelset centre [m]; irregularity rates
-    are V ∂y_irr/∂x and V ∂r/∂x at the contact [m/s]; rail velocities of the contact point on the
-    head, lateral (8,) and vertical (8, 2), include the rail's torsion. Ω = -V/R0 + β̇ about the axle.
+    ``arm_signed``: track-frame y of the contact relative to the wheelset centre [m]; ``dy``: its offset
+    from the rail centre line [m] (the rail's torsion moves the contact point on the head vertically by
+    Δy φ̇ and, at the head height h, laterally by h φ̇). Irregularity rates at the contact: V ∂y/∂x +
+    an input rate, V ∂r/∂x + an input rate [m/s], per wheel (8,). Ω = -V/R0 + β̇ about the axle.
     """
     return _creepages(kin.speed, max(kin.speed, V_MIN), R0, kin.yd, kin.zd, kin.rolld, kin.spind, kin.yaw,
-                      kin.yawd, radius, delta, arm_signed, irr_rate_y, irr_rate_z, rail_head_vd, rail_contact_wd)
+                      kin.yawd, radius, delta, arm_signed, dy, head_height, kin.rail_vd, kin.rail_wd, kin.rail_phid,
+                      irr_y_x, irr_y_rate, irr_r_x, irr_r_rate)
 
 
 @kernel
-def _creepages(speed, V, R0, yd, zd, rolld, spind, yaw, yawd, radius, delta, arm_signed, irr_rate_y,
-               irr_rate_z, rail_head_vd, rail_contact_wd):
+def _creepages(speed, V, R0, yd, zd, rolld, spind, yaw, yawd, radius, delta, arm_signed, dy, head_height,
+               rail_vd, rail_wd, rail_phid, irr_y_x, irr_y_rate, irr_r_x, irr_r_rate):
     n_w, n_z = radius.shape
     xi, eta, spin = np.empty((n_w, n_z)), np.empty((n_w, n_z)), np.empty((n_w, n_z))
     for w in range(n_w):
@@ -146,8 +148,10 @@ def _creepages(speed, V, R0, yd, zd, rolld, spind, yaw, yawd, radius, delta, arm
             sd, cd = math.sin(delta[w, z]), math.cos(delta[w, z])
             # velocity of the wheel's contact point relative to the rail's (track frame, z down)
             v_x = speed + Omega * r - yawd[w] * arm
-            v_y = yd[w] - rolld[w] * r + Omega * r * yaw[w] - (rail_head_vd[w] + irr_rate_y[w])
-            v_z = zd[w] + rolld[w] * arm - (rail_contact_wd[w, z] - irr_rate_z[w])
+            rail_head_vd = rail_vd[w] + head_height * rail_phid[w]
+            rail_contact_wd = rail_wd[w] + dy[w, z] * rail_phid[w]
+            v_y = yd[w] - rolld[w] * r + Omega * r * yaw[w] - (rail_head_vd + speed * irr_y_x[w] + irr_y_rate[w])
+            v_z = zd[w] + rolld[w] * arm - (rail_contact_wd - (speed * irr_r_x[w] + irr_r_rate[w]))
             xi[w, z] = v_x / V
             eta[w, z] = (v_y * sig * cd + v_z * sd) / V
             # n_K = x × t = (0, -sin δ, σ cos δ); ω_wheel = (roll rate, Ω, yaw rate); rail rotation neglected
