@@ -91,6 +91,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         self.s_hist = None                            # contact positions on the head at t_{n-1}, t_{n-2}
         self.active_set_passes = 0
         self.active_set_fallbacks = 0                 # steps where the active set needed the fallback
+        self._zeros8x2 = np.zeros((N_WHEELS, 2))        # no approach of rigid contacts
         self._static_equilibrium()
 
     # ---- precomputation -----------------------------------------------------------------
@@ -193,9 +194,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         q_pred, qd_pred = q_hat + beta * dt * dt * self.qdd, qd_tilde + gam * dt * self.qdd
         interp = self.rail_interpolation()
         idx = interp[0]
-        u_i, v_i, a_i = self.u[idx], self.v[idx], self.acc[idx]
-        u_pred = u_i + dt * v_i + 0.5 * dt * dt * a_i
-        v_pred = v_i + dt * a_i
+        _, _, _, u_pred, v_pred = self.rail_prediction(idx)            # the rail at the prediction
         kin = self.wheel_kinematics(q_pred, qd_pred, self.z_static, u_pred, v_pred, interp)
         irr = self.irregularity_at_wheels()
         geo, gap, arm_signed, dy = self.contact_geometry(kin, irr)
@@ -207,30 +206,24 @@ class ConstraintCoupledModel(VehicleTrackSystem):
                                 + (1 - af) * F_known + af * self.Fv_prev)
         u_star = ga.solve(ga.rhs(self.u, self.v, self.acc))            # no load at t_{n+1} but contacts
         t2 = time.perf_counter() if prof else 0.0
-        Jw, Jr = self._interface_rows(geo, arm_signed, dy, interp)
-        # relative motion of the contact points in the free motion, from the prediction: (16, 4)
-        e = _relative_motion(Jw, Jr, q_star - q_pred, self.wheel_dofs, u_star, idx, u_pred)
-        g_n = (gap * np.cos(geo.delta)).ravel()                         # normal gap at the prediction
         P = gam / (beta * dt * max(self.V, V_MIN))                      # displacement → creepage
-        active = self.active.ravel() | (g_n <= 0.0)
-        cp = self.cand_pos[idx]
-        if cp.min() < 0:
-            raise RuntimeError("a wheel left the precomputed rail compliance range (window bookkeeping)")
+        _, Nw, Nv, Nphi = interp
         try:
-            lam, rel, closed, passes, fallback = _active_set(
-                active, g_n, e, Jw, Jr, cp, self.G_cand, self.Gv, D, F_pred, P, 1 - af, MAX_ACTIVE_SET_PASSES,
-                GAP_TOLERANCE)
+            lam, rel, closed, passes, fallback, gen_ws, load = _solve_contact_forces(
+                geo.radius, arm_signed, geo.x_lead, geo.delta, Nw, Nv, Nphi, dy, self.sc.track.head_height,
+                q_star - q_pred, self.wheel_dofs, u_star, idx, u_pred, gap, self.active, self.cand_pos,
+                self.G_cand, self.Gv, D, F_pred, P, 1 - af, MAX_ACTIVE_SET_PASSES, GAP_TOLERANCE)
         except np.linalg.LinAlgError as exc:
             raise np.linalg.LinAlgError(f"at t = {self.t:.4f} s the contact interface system is singular") from exc
         self.active_set_passes = passes
         self.active_set_fallbacks += fallback
-        if np.abs(lam[:, N]).max() > FORCE_BREAKDOWN * self.static_load:
+        N_max = np.abs(lam[:, N]).max()
+        if N_max > FORCE_BREAKDOWN * self.static_load:
             raise ModelBreakdown(f"at t = {self.t:.4f} s the contact solve gives a normal force of "
-                                 f"{np.abs(lam[:, N]).max() / 1e3:.0f} kN (> {FORCE_BREAKDOWN} × the static load): "
+                                 f"{N_max / 1e3:.0f} kN (> {FORCE_BREAKDOWN} × the static load): "
                                  "the model has left its range (violent flange contact or derailment)")
-        # apply the contact forces: vehicle through its K_eff⁻¹ columns, track by a second solve
         lam8 = lam.reshape(N_WHEELS, 2, 4)
-        gen_ws, load = _contact_loads(Jw, Jr, lam8, idx, self.track.n)   # the rail takes −λ
+        # apply the contact forces: vehicle through its K_eff⁻¹ columns, track by a second solve
         q1 = q_star + (1 - af) * (self.Kv_ws @ gen_ws)
         u1 = u_star + (1 - af) * ga.solve(load)
         t3 = time.perf_counter() if prof else 0.0
@@ -242,16 +235,10 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         Fv[self.ws_dofs] += gen_ws
         self.Fv_prev = Fv
         # outputs: forces, creepages at t_{n+1} (the linearisation's), contact ellipses at the new N
-        nu = nu_pred + P * rel[:, CREEP] * closed[:, None]                # creepages at t_{n+1}
         self.lam = lam8
         self.active = lam8[:, :, N] > 0
-        Nn = lam8[:, :, N]
-        scale = np.cbrt(np.maximum(Nn, 1.0))
-        fx, fy, fz = resolve_forces(Nn, lam8[:, :, X], lam8[:, :, T], lam8[:, :, S], geo.delta)
-        nu8 = nu.reshape(N_WHEELS, 2, 3)
-        f = ContactForces(N=Nn, Fxi=lam8[:, :, X], Feta=lam8[:, :, T], Ms=lam8[:, :, S], fx=fx, fy=fy, fz=fz,
-                          xi=nu8[..., 0], eta=nu8[..., 1], spin=nu8[..., 2],
-                          a=geo.const.a_unit * scale, b=geo.const.b_unit * scale, penetration=np.zeros_like(Nn))
+        f = ContactForces(*_contact_outputs(lam8, nu_pred, rel, closed, P, geo.delta, geo.const.a_unit,
+                                            geo.const.b_unit), penetration=self._zeros8x2)
         Nw = interp[1]
         extra = self.rail_extra(interp, Nw[0] @ u1[idx[0]])         # displacement at t_{n+1}
         self.record(f, geo, irr, extra, self._irregularity_acceleration(geo, irr, f))
@@ -316,6 +303,56 @@ def _interface_rows(radius, arm, x_lead, delta, Nw, Nv, Nphi, dy, head_height):
                     Jr[w, z, d, k] = rail_point_row(cy, cz, Nw[w, k], Nv[w, k], Nphi[w, k], dy[w, z], head_height)
             Jw[w, z, S, 3], Jw[w, z, S, 4] = -sd, sig * cd
     return Jw, Jr
+
+
+@kernel
+def _solve_contact_forces(radius, arm_signed, x_lead, delta, Nw, Nv, Nphi, dy, head_height, dq_star, wheel_dofs,
+                          u_star, idx, u_pred, gap, active_prev, cand_pos, G_cand, Gv, D, F_pred, P, one_minus_af,
+                          max_passes, gap_tolerance):
+    """The contact forces at t_{n+1} from the free motion (q*, u*) and the contacts linearised at the
+    prediction: interface rows J, relative motion e of the free motion (16, 4), normal gaps; the active
+    set starts from the contacts closed at t_n and those the prediction closes (_active_set). Returns
+    λ (16, 4), e + J ΔX (16, 4), the closed set, passes, fallback used, and the contact loads on the
+    wheelsets (20,) and the track (n_track,)."""
+    Jw, Jr = _interface_rows(radius, arm_signed, x_lead, delta, Nw, Nv, Nphi, dy, head_height)
+    e = _relative_motion(Jw, Jr, dq_star, wheel_dofs, u_star, idx, u_pred)
+    n_w, n_z = gap.shape
+    g_n = np.empty(n_w * n_z)
+    active = np.empty(n_w * n_z, np.bool_)
+    for w in range(n_w):
+        for z in range(n_z):
+            g_n[w * n_z + z] = gap[w, z] * math.cos(delta[w, z])           # normal gap at the prediction
+            active[w * n_z + z] = active_prev[w, z] or g_n[w * n_z + z] <= 0.0
+    cp = np.empty(idx.shape, np.int64)
+    for w in range(n_w):
+        for p in range(idx.shape[1]):
+            cp[w, p] = cand_pos[idx[w, p]]
+            if cp[w, p] < 0:
+                raise RuntimeError("a wheel left the precomputed rail compliance range (window bookkeeping)")
+    lam, rel, closed, passes, fallback = _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P,
+                                                     one_minus_af, max_passes, gap_tolerance)
+    gen_ws, load = _contact_loads(Jw, Jr, lam.reshape(n_w, n_z, 4), idx, u_star.size)   # the rail takes −λ
+    return lam, rel, closed, passes, fallback, gen_ws, load
+
+
+@kernel
+def _contact_outputs(lam, nu_pred, rel, closed, P, delta, a_unit, b_unit):
+    """ContactForces fields N, Fξ, Fη, Ms, fx, fy, fz, ξ, η, φ, a, b (12, 8, 2) at t_{n+1} from the contact
+    forces λ (8, 2, 4): creepages ν* + P J ΔX on the closed contacts (the creep law's linearisation),
+    ellipse semi-axes of the unit ellipse scaled by N^(1/3)."""
+    n_w, n_z = delta.shape
+    out = np.empty((12, n_w, n_z))
+    for w in range(n_w):
+        for z in range(n_z):
+            c = w * n_z + z
+            N_c = lam[w, z, N]
+            out[0, w, z], out[1, w, z], out[2, w, z], out[3, w, z] = N_c, lam[w, z, X], lam[w, z, T], lam[w, z, S]
+            for i in range(3):
+                out[7 + i, w, z] = nu_pred[c, i] + P * rel[c, CREEP[i]] * closed[c]
+            scale = np.cbrt(max(N_c, 1.0))
+            out[10, w, z], out[11, w, z] = a_unit[w, z] * scale, b_unit[w, z] * scale
+    out[4], out[5], out[6] = resolve_forces(out[0], out[1], out[2], out[3], delta)
+    return out
 
 
 @kernel

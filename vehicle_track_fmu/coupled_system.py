@@ -209,6 +209,11 @@ class VehicleTrackSystem:
         """Interpolation (idx, Nw, Nv, Nphi) of the rail element under each of the eight wheels."""
         return self.track.rail_interpolation(self.wheel_x() - self.x_w0, self.rail_index)
 
+    def rail_prediction(self, idx):
+        """The rail DOFs under the wheels u[idx], u̇[idx], ü[idx] (8, 10) at t_n and their Taylor
+        prediction to t_{n+1}: u + Δt u̇ + Δt²/2 ü and u̇ + Δt ü."""
+        return _rail_prediction(self.u, self.v, self.acc, idx, self.dt)
+
     def wheel_kinematics(self, q, qd, z_offset, ui, vi, interp) -> WheelKinematics:
         """Each wheel's wheelset motion [y, z, φ, β, ψ] from the vehicle state (q, q̇) and the rail
         centre line (w, v, φ and rates) at its contact section from the gathered rail DOFs ui = u[idx],
@@ -386,6 +391,21 @@ def _copy_last(last: dict) -> dict:
     for k, v in last.items():
         out[k] = {kk: vv.copy() for kk, vv in v.items()} if isinstance(v, dict) else _copied(v)
     return out
+
+
+@kernel
+def _rail_prediction(u, v, acc, idx, dt):
+    """u[idx], v[idx], acc[idx] and u_pred = u + Δt v + Δt²/2 a, v_pred = v + Δt a there (each (8, 10))."""
+    n_w, n_d = idx.shape
+    ui, vi, ai = np.empty((n_w, n_d)), np.empty((n_w, n_d)), np.empty((n_w, n_d))
+    u_pred, v_pred = np.empty((n_w, n_d)), np.empty((n_w, n_d))
+    for w in range(n_w):
+        for p in range(n_d):
+            j = idx[w, p]
+            ui[w, p], vi[w, p], ai[w, p] = u[j], v[j], acc[j]
+            u_pred[w, p] = ui[w, p] + dt * vi[w, p] + 0.5 * dt * dt * ai[w, p]
+            v_pred[w, p] = vi[w, p] + dt * ai[w, p]
+    return ui, vi, ai, u_pred, v_pred
 
 
 @kernel

@@ -129,10 +129,8 @@ class HertzCoupledModel(VehicleTrackSystem):
         self.shift_window_if_needed([self.u, self.v, self.acc, self.track_stepper.f_prev])
         interp = self.rail_interpolation()
         idx = interp[0]
-        u_i, v_i, a_i = self.u[idx], self.v[idx], self.acc[idx]
         # explicit Taylor predictor of the rail at t_{n+1}, used by the wheel–rail forces
-        u_pred = u_i + dt * v_i + 0.5 * dt * dt * a_i
-        v_pred = v_i + dt * a_i
+        u_i, v_i, a_i, u_pred, v_pred = self.rail_prediction(idx)
         t1 = time.perf_counter() if prof else 0.0
         f, geo, arm_signed, dy, kin, irr = self._contact(self.q, self.qd, u_pred, v_pred, interp)
         t2 = time.perf_counter() if prof else 0.0
