@@ -357,7 +357,7 @@ def _contact_outputs(lam, nu_pred, rel, closed, P, delta, a_unit, b_unit):
 
 @kernel
 def _interface_compliance(k, Jw, Jr, cp, G_cand, Gv, one_minus_af):
-    """S (4m, 4m) = (1 − αf) J K_eff⁻¹ Jᵀ among the closed contacts k (m,).
+    """S (4m, 4m) = (1 − αf) J K_eff⁻¹ Jᵀ among the closed contacts k (m,), symmetric (K_eff is).
 
     Rail part from the track's K_eff⁻¹ among the candidate rail DOFs G_cand, at the positions cp (8, 10)
     of each wheel's element DOFs; vehicle part from the wheelset blocks Gv (4, 4, 5, 5). Only the t and
@@ -370,7 +370,7 @@ def _interface_compliance(k, Jw, Jr, cp, G_cand, Gv, one_minus_af):
     GJw = np.zeros((5, 4))
     for j in range(m):
         wj, zj = k[j] // n_z, k[j] % n_z
-        for i in range(m):
+        for i in range(j, m):                 # S is symmetric: the blocks i ≥ j, mirrored
             wi, zi = k[i] // n_z, k[i] % n_z
             for p in range(n_d):
                 for e in range(2):
@@ -394,6 +394,7 @@ def _interface_compliance(k, Jw, Jr, cp, G_cand, Gv, one_minus_af):
                         for p in range(n_d):
                             acc += Jr[wi, zi, d, p] * GJr[i * n_d + p, e - T]
                     S[4 * i + d, 4 * j + e] = one_minus_af * acc
+                    S[4 * j + e, 4 * i + d] = one_minus_af * acc
     return S
 
 

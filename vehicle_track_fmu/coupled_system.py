@@ -27,7 +27,7 @@ from .profiles import load_wheel_profile, read_profile
 from .track import Track
 from .vehicle import N_DOF, Vehicle, dof
 from .wheel_rail import (IS_LEFT, N_WHEELS, SIGMA, WHEEL_NAMES, WHEELSET_OF_WHEEL, Y_SIDE, ContactForces, CreepModel,
-                         WheelKinematics, creepages, resolve_forces, wheel_outputs,
+                         WHEEL_OUTPUT_KEYS, WheelKinematics, creepages, resolve_forces, wheel_outputs,
                          wheelset_generalised_forces)
 
 TAPE_TO_BACK = 0.070        # m, tape circle to wheel back face (S1002, EN 13715)
@@ -43,6 +43,7 @@ class ExternalInputs:
     irr_y_rate: np.ndarray = field(default_factory=lambda: np.zeros(N_WHEELS))  # m/s
     actuator: np.ndarray = field(default_factory=lambda: np.zeros(4))         # N: b1.L, b1.R, b2.L, b2.R
     t_ref: float = 0.0     # s, time at which irr_z, irr_y were sampled; extrapolated with their rates
+    zero_irregularity: bool = True     # irr_z, irr_y and their rates are all zero
 
 
 def scenario_irregularity(scenario: Scenario) -> RailIrregularity:
@@ -292,18 +293,19 @@ class VehicleTrackSystem:
                 self._irr_first_outside = int(np.argmax(outside)) if outside.any() else self.IRR_CHUNK
                 x = np.minimum(x, spl.x_max) if self.V > 0 else x
                 smp = self.irregularity.sample(x, np.tile(IS_LEFT, self.IRR_CHUNK))
-                self._irr_cache = [a.reshape(self.IRR_CHUNK, N_WHEELS) for a in
-                                   (smp.r, smp.r_x, smp.r_xx, smp.y, smp.y_x, smp.c, smp.c_x, smp.c_xx)]
+                self._irr_cache = np.stack([a.reshape(self.IRR_CHUNK, N_WHEELS) for a in
+                                            (smp.r, smp.r_x, smp.r_xx, smp.y, smp.y_x, smp.c, smp.c_x, smp.c_xx)])
                 k = 0
             if k >= self._irr_first_outside:             # a wheel has run past the irregularity's range
                 self.irregularity.check_range(self.wheel_x())
-            s_r, s_rx, s_rxx, s_y, s_yx, s_c, s_cx, s_cxx = (a[k] for a in self._irr_cache)
+            s_r, s_rx, s_rxx, s_y, s_yx, s_c, s_cx, s_cxx = self._irr_cache[:, k]
         # inputs: first-order hold (sample + rate × elapsed time), so that a displacement input changes
         # continuously inside a communication step — a held (staircase) input would kick the stiff contact
-        tau = self.t - inp.t_ref
-        return {"r": s_r + inp.irr_z + inp.irr_z_rate * tau, "r_x": s_rx, "r_xx": s_rxx,
-                "c": s_c, "c_x": s_cx, "c_xx": s_cxx,
-                "y": s_y + inp.irr_y + inp.irr_y_rate * tau, "y_x": s_yx,
+        if not inp.zero_irregularity:
+            tau = self.t - inp.t_ref
+            s_r = s_r + inp.irr_z + inp.irr_z_rate * tau
+            s_y = s_y + inp.irr_y + inp.irr_y_rate * tau
+        return {"r": s_r, "r_x": s_rx, "r_xx": s_rxx, "c": s_c, "c_x": s_cx, "c_xx": s_cxx, "y": s_y, "y_x": s_yx,
                 "r_rate_in": inp.irr_z_rate, "y_rate_in": inp.irr_y_rate}
 
     def rail_forces(self, f: ContactForces, interp, dy) -> np.ndarray:
@@ -370,11 +372,14 @@ class VehicleTrackSystem:
 
     @property
     def last(self) -> dict:
+        """Outputs of the last step: "wheel" {key: (8,)} (WHEEL_OUTPUT_KEYS and a_irr), "H" (4,), the
+        rail outputs, and "wheel_table" (18, 8), the same per-wheel values as rows in that order."""
         if self._last is None:
             f, geo, a_irr, extra = self._raw
-            per_wheel, H = wheel_outputs(f, geo, self.static_load)
-            per_wheel["a_irr"] = a_irr
-            self._last = {"wheel": per_wheel, "H": H, **extra}
+            rows, H = wheel_outputs(f, geo, self.static_load)
+            table = np.vstack([rows, a_irr[None, :]])
+            self._last = {"wheel": dict(zip(WHEEL_OUTPUT_KEYS + ("a_irr",), table)), "H": H,
+                          "wheel_table": table, **extra}
         return self._last
 
     @last.setter

@@ -24,7 +24,7 @@ from .constraint_coupling import ConstraintCoupledModel
 from .hertz_coupling import HertzCoupledModel
 from .outputs import OUTPUT_NAMES, PER_WHEEL_KEYS
 from .vehicle import dof
-from .wheel_rail import WHEEL_NAMES
+from .wheel_rail import WHEEL_NAMES, WHEEL_OUTPUT_KEYS
 
 INPUT_NAMES = ([f"{w}.irr_z" for w in WHEEL_NAMES] + [f"{w}.irr_y" for w in WHEEL_NAMES]
                + [f"bogie{b}.{s}.F_act" for b in (1, 2) for s in ("L", "R")])
@@ -52,6 +52,7 @@ class Simulator:
         self._inputs = np.zeros(len(INPUT_NAMES))
         self._inputs_prev = np.zeros(len(INPUT_NAMES))
         self._t_inputs_prev = 0.0
+        self._inputs_held = False              # the model holds _inputs_prev with zero rate
         self._t_host = 0.0          # the caller's current communication point (last target time)
 
     @property
@@ -74,11 +75,15 @@ class Simulator:
         communication step, the grid point reached may lie up to Δt/2 from it)."""
         t_k = self._t_host
         h = t_k - self._t_inputs_prev
+        if self._inputs_held and np.array_equal(self._inputs, self._inputs_prev):
+            return                             # unchanged, and held with zero rate: nothing to update
         rate = (self._inputs - self._inputs_prev) / h if h > 0 else np.zeros_like(self._inputs)
+        self._inputs_held = not rate.any()
         n = len(WHEEL_NAMES)
         self.model.inputs = ExternalInputs(irr_z=self._inputs[:n].copy(), irr_y=self._inputs[n:2 * n].copy(),
                                            irr_z_rate=rate[:n], irr_y_rate=rate[n:2 * n],
-                                           actuator=self._inputs[2 * n:].copy(), t_ref=t_k)
+                                           actuator=self._inputs[2 * n:].copy(), t_ref=t_k,
+                                           zero_irregularity=not (self._inputs[:2 * n].any() or rate[:2 * n].any()))
 
     def advance_to(self, t: float, inputs: Mapping[str, float] | None = None) -> None:
         """Advance to the last internal grid point at or before t [s], inputs held over the interval."""
@@ -118,6 +123,7 @@ class Simulator:
         self._inputs = st["inputs"].copy()
         self._inputs_prev = st["inputs_prev"].copy()
         self._t_inputs_prev = st["t_inputs_prev"]
+        self._inputs_held = False
         self._t_host = st["t_host"]
 
     def outputs(self) -> dict[str, float]:
@@ -127,8 +133,7 @@ class Simulator:
         """All outputs in the order of OUTPUT_NAMES (per wheel, then wheelsets, then the rest)."""
         m = self.model
         last = m.last
-        wheel = last["wheel"]
-        per_wheel = np.array([wheel[k] for k in PER_WHEEL_KEYS]).T.ravel()           # wheel-major
+        per_wheel = last["wheel_table"][_PER_WHEEL_ROWS].T.ravel()                  # wheel-major
         rest = np.empty(_N_REST)
         rest[:4] = last["H"]
         rest[4], rest[5] = m.qdd[_I_CARBODY_Z], m.qdd[_I_CARBODY_Y]
@@ -139,6 +144,7 @@ class Simulator:
 
 
 _INPUT_INDEX = {name: i for i, name in enumerate(INPUT_NAMES)}
+_PER_WHEEL_ROWS = np.array([(WHEEL_OUTPUT_KEYS + ("a_irr",)).index(k) for k in PER_WHEEL_KEYS])
 _I_CARBODY_Z, _I_CARBODY_Y = dof("carbody", "z"), dof("carbody", "y")
 _REST_NAMES = ([f"ws{j}.H" for j in range(1, 5)] + ["carbody.az", "carbody.ay"]
                + [f"carbody.vz_sec.{t}" for t in ("b1L", "b1R", "b2L", "b2R")]

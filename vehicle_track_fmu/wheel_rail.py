@@ -210,10 +210,10 @@ WHEEL_OUTPUT_KEYS = ("Q", "Y", "YQ", "dQQ", "s_rail", "delta", "jump", "e_wheel"
 
 
 def wheel_outputs(f: ContactForces, geo, static_load: float):
-    """Q, Y, Y/Q, ΔQ/Q, s_rail, δ, jump, … per wheel (8,) (keys WHEEL_OUTPUT_KEYS), and H per wheelset (4,)."""
-    table, H = _wheel_outputs(f.N, f.fy, f.fz, f.Fxi, f.Feta, f.xi, f.eta, f.spin, f.penetration, geo.s_rail,
-                              geo.e_wheel, geo.delta, geo.radius, static_load)
-    return dict(zip(WHEEL_OUTPUT_KEYS, table)), H
+    """Q, Y, Y/Q, ΔQ/Q, s_rail, δ, jump, … per wheel: rows (17, 8) in the order of WHEEL_OUTPUT_KEYS; and
+    H per wheelset (4,)."""
+    return _wheel_outputs(f.N, f.fy, f.fz, f.Fxi, f.Feta, f.xi, f.eta, f.spin, f.penetration, geo.s_rail,
+                          geo.e_wheel, geo.delta, geo.radius, static_load)
 
 
 @kernel
