@@ -120,3 +120,22 @@ def test_models_of_one_process_share_set_up_but_no_state():
     b.advance_to(0.2)
     for name in ("ws1.L.Q", "ws2.R.Y", "carbody.az"):
         assert b.outputs()[name] == a.outputs()[name] == fresh[name][-1]
+
+
+def test_shared_contact_table_is_keyed_by_profile_contents(tmp_path):
+    """The same profile file unpacked into another folder (an FMU per instance) shares the table; an
+    edited profile file gets a new one."""
+    sc = load_scenario("example1", ["distance_m=40"])
+    first = Simulator(sc).model.table
+    for d in ("copy1", "copy2"):
+        (tmp_path / d).mkdir()
+        for p in (sc.wheel_profile, sc.rail_profile):
+            (tmp_path / d / p.name).write_bytes(p.read_bytes())
+    copy = lambda d: load_scenario("example1", ["distance_m=40", f'wheel_profile="{tmp_path / d / sc.wheel_profile.name}"',
+                                                f'rail_profile="{tmp_path / d / sc.rail_profile.name}"'])
+    assert Simulator(copy("copy1")).model.table is first
+    edited = tmp_path / "copy2" / sc.rail_profile.name
+    edited.write_text(edited.read_text() + "\n")                   # different bytes, same profile
+    other = Simulator(copy("copy2")).model.table
+    assert other is not first
+    assert np.array_equal(other.stack, first.stack)                  # and the same numbers

@@ -11,9 +11,11 @@ t = 0. The car body centre is at ``x_c = start_x - (lc + lt) + V t``.
 """
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
@@ -71,22 +73,40 @@ def _shared_track(params, vehicle_span: float) -> Track:
     return Track(params, vehicle_span)
 
 
-@lru_cache(maxsize=8)
+_CONTACT_TABLES: dict = {}
+
+
+def _profile_key(spec: str):
+    """What identifies a profile: a file by its contents (an FMU unpacks its profiles into a new folder
+    per instance, and an edited file must not hit the old table), anything else by its name."""
+    path = Path(spec)
+    if path.is_file():
+        return hashlib.sha1(path.read_bytes()).hexdigest()
+    return spec
+
+
 def _shared_contact_table(wheel_profile: str, rail_profile: str, R0: float, b0: float, gauge: float,
                           youngs_modulus: float, poisson: float):
     """(ContactGeometry, ContactTable with the contact constants, conical?) of a wheel/rail pair."""
-    wheel = load_wheel_profile(wheel_profile)
-    rail = read_profile(rail_profile, "rail")
-    geometry = ContactGeometry(wheel, rail, R0, b0, gauge)
-    kalker = KalkerCoefficients(poisson)
-    table = ContactTable(geometry, constants=lambda pts: contact_constants(pts, youngs_modulus, poisson, kalker))
-    return geometry, table, wheel.name.startswith("conical")
+    key = (_profile_key(wheel_profile), _profile_key(rail_profile), R0, b0, gauge, youngs_modulus, poisson)
+    hit = _CONTACT_TABLES.get(key)
+    if hit is None:
+        wheel = load_wheel_profile(wheel_profile)
+        rail = read_profile(rail_profile, "rail")
+        geometry = ContactGeometry(wheel, rail, R0, b0, gauge)
+        kalker = KalkerCoefficients(poisson)
+        table = ContactTable(geometry, constants=lambda pts: contact_constants(pts, youngs_modulus, poisson, kalker))
+        hit = geometry, table, wheel.name.startswith("conical")
+        if len(_CONTACT_TABLES) >= 8:
+            _CONTACT_TABLES.clear()
+        _CONTACT_TABLES[key] = hit
+    return hit
 
 
 def clear_shared_setup() -> None:
     """Forget the shared set-up (the next model builds its own, as the first one of a process does)."""
     _shared_track.cache_clear()
-    _shared_contact_table.cache_clear()
+    _CONTACT_TABLES.clear()
     _periodic_sample.cache_clear()
 
 

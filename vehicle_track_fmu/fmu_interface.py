@@ -52,6 +52,8 @@ NO_STOP_TIME_DISTANCE_M = 2000.0
 class FmuAdapter:
     """The FMI semantics of the slave: parameters → scenario, checks, stepping, outputs, state."""
 
+    HAS_OUTPUT_VECTOR = True      # once initialised, output_vector() holds the outputs of OUTPUT_NAMES
+
     def __init__(self, resources: str | None):
         self.resources = resources
         # model data of this FMU instance's own resources (not of whichever copy of the package runs)
@@ -60,6 +62,7 @@ class FmuAdapter:
         self.params = {p.name: p.start for p in FMU_PARAMETERS}
         self.set_by_host: set[str] = set()      # a parameter overrides the scenario only when set
         self.inputs = {n: 0.0 for n in INPUT_NAMES}
+        self._inputs_changed = True               # set since the last doStep (checked and passed on then)
         self.sim = None                           # Simulator once initialised
         self._out = {n: 0.0 for n in OUTPUT_NAMES}
         self.start_time = 0.0
@@ -89,9 +92,29 @@ class FmuAdapter:
 
     def set_input(self, name, value):
         self.inputs[name] = float(value)          # checked at the next doStep (error names the variable)
+        self._inputs_changed = True
 
     def get_output(self, name):
         return self._out[name]
+
+    @property
+    def _out(self) -> dict:
+        """The outputs {name: value} at the current time, computed when first read after a step (hosts
+        often read them at a coarser interval than they step)."""
+        if self._out_values is None:
+            self._out_values = dict(zip(OUTPUT_NAMES, self.output_vector().tolist()))
+        return self._out_values
+
+    @_out.setter
+    def _out(self, values: dict | None):
+        self._out_values = values                 # None: to be computed from the model when read
+        self._out_array = None
+
+    def output_vector(self) -> np.ndarray:
+        """The outputs in the order of OUTPUT_NAMES at the current time (after initialization)."""
+        if self._out_array is None:
+            self._out_array = self.sim.output_vector()
+        return self._out_array
 
     # ---- life cycle -------------------------------------------------------------------------
     def scenario_overrides(self) -> list[str]:
@@ -140,7 +163,7 @@ class FmuAdapter:
         if self.start_time != 0.0:
             raise ConfigError(f"start time must be 0 (got {self.start_time}); use the start_x parameter instead")
         self.sim = Simulator(sc0)
-        self._out = self.sim.outputs()
+        self._out = None
 
     def do_step(self, current_time: float, step_size: float):
         if self.sim is None:
@@ -149,13 +172,15 @@ class FmuAdapter:
             raise SimulationError(f"communication step size must be > 0 and finite, got {step_size}")
         if abs(current_time - self.time) > 1e-9 * max(1.0, abs(current_time)):
             raise SimulationError(f"doStep at t = {current_time} but the FMU is at t = {self.time}")
-        bad = [n for n, v in self.inputs.items() if not math.isfinite(v)]
-        if bad:
-            raise SimulationError(f"input '{bad[0]}' is not finite ({self.inputs[bad[0]]})"
-                                  + (f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""))
-        self.sim.advance_to(current_time + step_size, self.inputs)
+        if self._inputs_changed:
+            bad = [n for n, v in self.inputs.items() if not math.isfinite(v)]
+            if bad:
+                raise SimulationError(f"input '{bad[0]}' is not finite ({self.inputs[bad[0]]})"
+                                      + (f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""))
+        self.sim.advance_to(current_time + step_size, self.inputs if self._inputs_changed else None)
+        self._inputs_changed = False
         self.time = current_time + step_size
-        self._out = self.sim.outputs()
+        self._out = None
 
     # ---- state ----------------------------------------------------------------------------
     def get_state(self) -> dict:
@@ -169,6 +194,7 @@ class FmuAdapter:
         self.params = dict(st["params"])
         self.set_by_host = set(st["set_by_host"])
         self.inputs = dict(st["inputs"])
+        self._inputs_changed = True
         self.time = st["time"]
         self._out = dict(st["out"])
         if "sim" in st:
@@ -189,6 +215,8 @@ class IrregularityAdapter(FmuAdapter):
     the eight wheels, x = start_x + offset + V t — the same track the vehicle–track FMU's internal source
     would give (one sample per seed, the same fade-in), so that one can replace the other.
     """
+
+    HAS_OUTPUT_VECTOR = False
 
     def __init__(self, resources):
         super().__init__(resources)

@@ -8,11 +8,16 @@ from __future__ import annotations
 
 import pickle
 
+import numpy as np
+
+from .outputs import OUTPUT_NAMES
+
 
 class AdapterSlave:
     """Mixin for pythonfmu / pythonfmu3 slaves with an ``adapter`` and an ``ERROR_STATUS``."""
 
     ERROR_STATUS = None   # Fmi2Status.error or Fmi3Status.error, set by the slave class
+    _rows_key, _rows = None, None     # the last output request's value references and array positions
 
     def exit_initialization_mode(self):
         try:
@@ -34,17 +39,26 @@ class AdapterSlave:
         pass
 
     # outputs in bulk: pythonfmu's getReal calls one Python getter per variable (≈ 2 µs each, 150
-    # outputs per communication step); the adapter holds the step's outputs in a dict already
-    def _output_names(self) -> dict:
-        names = getattr(self, "_vr_output_names", None)
-        if names is None:
-            names = {vr: v.name for vr, v in self.vars.items() if v.causality.name == "output"}
-            self._vr_output_names = names
-        return names
+    # outputs per communication step); the vehicle–track adapter holds the step's outputs as one array,
+    # the other units as a dict
+    def _output_index(self) -> tuple[dict, dict]:
+        index = getattr(self, "_vr_output_index", None)
+        if index is None:
+            position = {name: i for i, name in enumerate(OUTPUT_NAMES)}
+            outputs = {vr: v.name for vr, v in self.vars.items() if v.causality.name == "output"}
+            index = outputs, {vr: position[n] for vr, n in outputs.items() if n in position}
+            self._vr_output_index = index
+        return index
 
     def _bulk_outputs(self, vrs, fallback):
-        names, out = self._output_names(), self.adapter._out
+        names, rows = self._output_index()
         try:
+            if getattr(self.adapter, "HAS_OUTPUT_VECTOR", False) and self.adapter.sim is not None:
+                key = tuple(vrs)                  # hosts ask for the same references every step
+                if key != self._rows_key:
+                    self._rows_key, self._rows = key, np.array([rows[vr] for vr in vrs], dtype=np.intp)
+                return self.adapter.output_vector()[self._rows].tolist()
+            out = self.adapter._out
             return [out[names[vr]] for vr in vrs]
         except KeyError:                  # not all outputs: pythonfmu's own getters
             return fallback(vrs)
