@@ -188,10 +188,11 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         self.t = self.n_steps * dt
         self.x_c = self.x_c0 + self.V * self.t
         self.shift_window_if_needed([self.u, self.v, self.acc, ga.f_prev])
-        # Newmark's known parts and the prediction with a_{n+1} = a_n, where the contacts are linearised
-        q_hat = self.q + dt * self.qd + dt * dt * (0.5 - beta) * self.qdd
-        qd_tilde = self.qd + dt * (1 - gam) * self.qdd
-        q_pred, qd_pred = q_hat + beta * dt * dt * self.qdd, qd_tilde + gam * dt * self.qdd
+        # Newmark's known parts, the prediction with a_{n+1} = a_n (where the contacts are linearised)
+        # and the vehicle's free motion at t_{n+1}: every load known except the contact forces at t_{n+1}
+        q_hat, qd_tilde, q_pred, qd_pred, q_star, F_known = _vehicle_free_motion(
+            self.q, self.qd, self.qdd, self.Kv_inv, self.Rv, self.F0, self.act_map, self.inputs.actuator,
+            self.Fv_prev, af, dt, beta, gam)
         interp = self.rail_interpolation()
         idx = interp[0]
         _, _, _, u_pred, v_pred = self.rail_prediction(idx)            # the rail at the prediction
@@ -200,11 +201,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         geo, gap, arm_signed, dy = self.contact_geometry(kin, irr)
         nu_pred, F_pred, D, _, _ = self._creep_at_prediction(kin, geo, self.lam[:, :, N], arm_signed, irr, dy)
         t1 = time.perf_counter() if prof else 0.0
-        # free motion at t_{n+1}: every load known except the contact forces at t_{n+1}
-        F_known = self.F0 + self.act_map.T @ (-self.inputs.actuator)
-        q_star = self.Kv_inv @ (self.Rv @ np.concatenate([self.q, self.qd, self.qdd])
-                                + (1 - af) * F_known + af * self.Fv_prev)
-        u_star = ga.solve(ga.rhs(self.u, self.v, self.acc))            # no load at t_{n+1} but contacts
+        u_star = ga.solve(ga.rhs(self.u, self.v, self.acc))            # the track's free motion
         t2 = time.perf_counter() if prof else 0.0
         P = gam / (beta * dt * max(self.V, V_MIN))                      # displacement → creepage
         _, Nw, Nv, Nphi = interp
@@ -224,16 +221,11 @@ class ConstraintCoupledModel(VehicleTrackSystem):
                                  "the model has left its range (violent flange contact or derailment)")
         lam8 = lam.reshape(N_WHEELS, 2, 4)
         # apply the contact forces: vehicle through its K_eff⁻¹ columns, track by a second solve
-        q1 = q_star + (1 - af) * (self.Kv_ws @ gen_ws)
         u1 = u_star + (1 - af) * ga.solve(load)
         t3 = time.perf_counter() if prof else 0.0
-        qdd1 = c0 * (q1 - q_hat)
-        self.qd = qd_tilde + gam * dt * qdd1
-        self.q, self.qdd = q1, qdd1
+        self.q, self.qd, self.qdd, self.Fv_prev = _vehicle_update(q_star, self.Kv_ws, gen_ws, q_hat, qd_tilde, F_known,
+                                                                  self.ws_dofs, 1 - af, c0, gam, dt)
         self.u, self.v, self.acc = u1, *ga.finish(self.u, self.v, self.acc, u1, load)
-        Fv = F_known.copy()
-        Fv[self.ws_dofs] += gen_ws
-        self.Fv_prev = Fv
         # outputs: forces, creepages at t_{n+1} (the linearisation's), contact ellipses at the new N
         self.lam = lam8
         self.active = lam8[:, :, N] > 0
@@ -303,6 +295,55 @@ def _interface_rows(radius, arm, x_lead, delta, Nw, Nv, Nphi, dy, head_height):
                     Jr[w, z, d, k] = rail_point_row(cy, cz, Nw[w, k], Nv[w, k], Nphi[w, k], dy[w, z], head_height)
             Jw[w, z, S, 3], Jw[w, z, S, 4] = -sd, sig * cd
     return Jw, Jr
+
+
+@kernel
+def _vehicle_free_motion(q, qd, qdd, Kv_inv, R, F0, act_map, actuator, F_prev, af, dt, beta, gamma):
+    """Generalized-α for the vehicle (35 DOF): Newmark's known parts q̂ = q + Δt q̇ + Δt²(1/2 − β) q̈ and
+    q̇̃ = q̇ + Δt (1 − γ) q̈, the prediction with q̈_{n+1} = q̈_n, the known loads F_known = F0 minus the
+    actuator forces (act_map (4, 35)), and the free motion q* = K_eff⁻¹ (R [q; q̇; q̈] + (1 − αf) F_known
+    + αf F_n) (R = [Ru Rv Ra] (35, 105)) that the contact forces at t_{n+1} then correct."""
+    n = q.size
+    q_hat, qd_tilde, q_pred, qd_pred = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    F_known, rhs, q_star = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        q_hat[i] = q[i] + dt * qd[i] + dt * dt * (0.5 - beta) * qdd[i]
+        qd_tilde[i] = qd[i] + dt * (1 - gamma) * qdd[i]
+        q_pred[i] = q_hat[i] + beta * dt * dt * qdd[i]
+        qd_pred[i] = qd_tilde[i] + gamma * dt * qdd[i]
+        f = F0[i]
+        for a in range(actuator.size):
+            f -= act_map[a, i] * actuator[a]
+        F_known[i] = f
+        r = 0.0
+        for j in range(n):
+            r += R[i, j] * q[j] + R[i, n + j] * qd[j] + R[i, 2 * n + j] * qdd[j]
+        rhs[i] = r + (1 - af) * f + af * F_prev[i]
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += Kv_inv[i, j] * rhs[j]
+        q_star[i] = acc
+    return q_hat, qd_tilde, q_pred, qd_pred, q_star, F_known
+
+
+@kernel
+def _vehicle_update(q_star, Kv_ws, gen_ws, q_hat, qd_tilde, F_known, ws_dofs, one_minus_af, c0, gamma, dt):
+    """The vehicle at t_{n+1}: q = q* + (1 − αf) K_eff⁻¹ (contact loads gen_ws on the wheelset DOFs, through
+    the columns Kv_ws (35, 20)), q̈ = c0 (q − q̂), q̇ = q̇̃ + γ Δt q̈; and the loads at t_{n+1}, F_known + the
+    contact loads."""
+    n = q_star.size
+    q1, qd1, qdd1, F1 = np.empty(n), np.empty(n), np.empty(n), F_known.copy()
+    for i in range(n):
+        acc = 0.0
+        for j in range(gen_ws.size):
+            acc += Kv_ws[i, j] * gen_ws[j]
+        q1[i] = q_star[i] + one_minus_af * acc
+        qdd1[i] = c0 * (q1[i] - q_hat[i])
+        qd1[i] = qd_tilde[i] + gamma * dt * qdd1[i]
+    for j in range(gen_ws.size):
+        F1[ws_dofs[j]] += gen_ws[j]
+    return q1, qd1, qdd1, F1
 
 
 @kernel

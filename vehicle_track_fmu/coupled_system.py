@@ -392,14 +392,12 @@ class VehicleTrackSystem:
 
     @property
     def last(self) -> dict:
-        """Outputs of the last step: "wheel" {key: (8,)} (WHEEL_OUTPUT_KEYS and a_irr), "H" (4,), the
+        """Outputs of the last step: "wheel" {key: (8,)} (WHEEL_OUTPUT_KEYS), "H" (4,), the
         rail outputs, and "wheel_table" (18, 8), the same per-wheel values as rows in that order."""
         if self._last is None:
             f, geo, a_irr, extra = self._raw
-            rows, H = wheel_outputs(f, geo, self.static_load)
-            table = np.vstack([rows, a_irr[None, :]])
-            self._last = {"wheel": dict(zip(WHEEL_OUTPUT_KEYS + ("a_irr",), table)), "H": H,
-                          "wheel_table": table, **extra}
+            table, H = wheel_outputs(f, geo, self.static_load, a_irr)
+            self._last = {"wheel": dict(zip(WHEEL_OUTPUT_KEYS, table)), "H": H, "wheel_table": table, **extra}
         return self._last
 
     @last.setter

@@ -144,7 +144,7 @@ class Simulator:
 
 
 _INPUT_INDEX = {name: i for i, name in enumerate(INPUT_NAMES)}
-_PER_WHEEL_ROWS = np.array([(WHEEL_OUTPUT_KEYS + ("a_irr",)).index(k) for k in PER_WHEEL_KEYS])
+_PER_WHEEL_ROWS = np.array([WHEEL_OUTPUT_KEYS.index(k) for k in PER_WHEEL_KEYS])
 _I_CARBODY_Z, _I_CARBODY_Y = dof("carbody", "z"), dof("carbody", "y")
 _REST_NAMES = ([f"ws{j}.H" for j in range(1, 5)] + ["carbody.az", "carbody.ay"]
                + [f"carbody.vz_sec.{t}" for t in ("b1L", "b1R", "b2L", "b2R")]

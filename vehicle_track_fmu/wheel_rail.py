@@ -205,21 +205,23 @@ def _wheelset_generalised_forces(fx, fy, fz, Ms, radius, x_lead, arm_signed, del
     return gen
 
 
+# the rows of _wheel_outputs, in its order
 WHEEL_OUTPUT_KEYS = ("Q", "Y", "YQ", "dQQ", "s_rail", "delta", "jump", "e_wheel", "N", "radius", "xi", "eta",
-                     "spin", "Fx", "Fy", "two_point", "penetration")
+                     "spin", "Fx", "Fy", "two_point", "penetration", "a_irr")
 
 
-def wheel_outputs(f: ContactForces, geo, static_load: float):
-    """Q, Y, Y/Q, ΔQ/Q, s_rail, δ, jump, … per wheel: rows (17, 8) in the order of WHEEL_OUTPUT_KEYS; and
-    H per wheelset (4,)."""
+def wheel_outputs(f: ContactForces, geo, static_load: float, a_irr):
+    """Q, Y, Y/Q, ΔQ/Q, s_rail, δ, jump, …, a_irr per wheel: rows (18, 8) in the order of WHEEL_OUTPUT_KEYS;
+    and H per wheelset (4,)."""
     return _wheel_outputs(f.N, f.fy, f.fz, f.Fxi, f.Feta, f.xi, f.eta, f.spin, f.penetration, geo.s_rail,
-                          geo.e_wheel, geo.delta, geo.radius, static_load)
+                          geo.e_wheel, geo.delta, geo.radius, static_load, a_irr)
 
 
 @kernel
-def _wheel_outputs(N, fy, fz, Fxi, Feta, xi, eta, spin, penetration, s_rail, e_wheel, delta, radius, static_load):
+def _wheel_outputs(N, fy, fz, Fxi, Feta, xi, eta, spin, penetration, s_rail, e_wheel, delta, radius, static_load,
+                   a_irr):
     n_w, n_z = N.shape
-    out = np.zeros((17, n_w))
+    out = np.zeros((18, n_w))
     H = np.zeros(n_w // 2)
     for w in range(n_w):
         main = 1 if N[w, 1] > N[w, 0] else 0        # the zone carrying the larger normal force
@@ -242,4 +244,5 @@ def _wheel_outputs(N, fy, fz, Fxi, Feta, xi, eta, spin, penetration, s_rail, e_w
         out[10, w], out[11, w], out[12, w] = xi[w, main], eta[w, main], spin[w, main]
         out[15, w] = 1.0 if (N[w, 0] > 0.0 and N[w, 1] > 0.0) else 0.0
         out[16, w] = pen
+        out[17, w] = a_irr[w]
     return out, H
