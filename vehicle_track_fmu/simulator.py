@@ -53,6 +53,7 @@ class Simulator:
         self._inputs_prev = np.zeros(len(INPUT_NAMES))
         self._t_inputs_prev = 0.0
         self._inputs_held = False              # the model holds _inputs_prev with zero rate
+        self._inputs_changed = False           # set_inputs was called since the inputs were last applied
         self._t_host = 0.0          # the caller's current communication point (last target time)
 
     @property
@@ -67,6 +68,7 @@ class Simulator:
                 raise SimulationError(f"input '{k}' is not finite ({v})")
         for k, v in values.items():
             self._inputs[_INPUT_INDEX[k]] = float(v)
+        self._inputs_changed = True
 
     def _apply_inputs(self):
         """Inputs set at the caller's communication point t_k hold over [t_k, t_k+1) as first-order
@@ -75,7 +77,9 @@ class Simulator:
         communication step, the grid point reached may lie up to Δt/2 from it)."""
         t_k = self._t_host
         h = t_k - self._t_inputs_prev
-        if self._inputs_held and np.array_equal(self._inputs, self._inputs_prev):
+        changed = self._inputs_changed and not np.array_equal(self._inputs, self._inputs_prev)
+        self._inputs_changed = False
+        if self._inputs_held and not changed:
             return                             # unchanged, and held with zero rate: nothing to update
         rate = (self._inputs - self._inputs_prev) / h if h > 0 else np.zeros_like(self._inputs)
         self._inputs_held = not rate.any()
