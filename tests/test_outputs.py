@@ -1,0 +1,39 @@
+"""Every per-wheel output is the quantity its name says: the compiled output table (rows by position)
+checked against the definitions, computed here from the model's contact forces and geometry."""
+import numpy as np
+import pytest
+
+from vehicle_track_fmu.config import load_scenario
+from vehicle_track_fmu.simulator import Simulator
+from vehicle_track_fmu.wheel_rail import SIGMA, WHEEL_OUTPUT_KEYS
+
+
+def _expected(model):
+    f, geo, a_irr, _ = model._raw
+    main = np.where(f.N[:, 1] > f.N[:, 0], 1, 0)     # the zone with the larger normal force (tread on a tie)
+    rows = np.arange(f.N.shape[0])
+    Q = -f.fz.sum(1)
+    Y = SIGMA * f.fy.sum(1)
+    at_main = lambda a: a[rows, main]
+    return {"Q": Q, "Y": Y, "YQ": np.where(Q > 1.0, Y / np.where(Q > 1.0, Q, 1.0), 0.0),
+            "dQQ": (model.static_load - Q) / model.static_load, "s_rail": at_main(geo.s_rail),
+            "delta": at_main(geo.delta), "jump": (f.N.sum(1) <= 0).astype(float), "e_wheel": at_main(geo.e_wheel),
+            "N": f.N.sum(1), "radius": at_main(geo.radius), "xi": at_main(f.xi), "eta": at_main(f.eta),
+            "spin": at_main(f.spin), "Fx": f.Fxi.sum(1), "Fy": f.Feta.sum(1),
+            "two_point": ((f.N[:, 0] > 0) & (f.N[:, 1] > 0)).astype(float), "penetration": f.penetration.max(1),
+            "a_irr": a_irr}
+
+
+@pytest.mark.parametrize("overrides", [[], ['contact_model="hertz"', "dt=1e-4"]], ids=["constraint", "hertz"])
+def test_per_wheel_outputs_are_their_definitions(overrides):
+    sim = Simulator(load_scenario("example2", overrides + ["distance_m=60"]))
+    sim.advance_to(0.3)                                  # on the irregularity, contacts loaded unevenly
+    wheel = sim.model.last["wheel"]
+    expected = _expected(sim.model)
+    assert set(wheel) == set(WHEEL_OUTPUT_KEYS) == set(expected)
+    for key in WHEEL_OUTPUT_KEYS:
+        np.testing.assert_allclose(wheel[key], expected[key], rtol=1e-12, atol=1e-12 * (1 + np.abs(expected[key]).max()),
+                                   err_msg=key)
+    assert np.ptp(wheel["Q"]) > 1e3 and np.abs(wheel["a_irr"]).max() > 0    # not a trivial state
+    H = sim.model.last["H"]
+    np.testing.assert_allclose(H, -sim.model._raw[0].fy.reshape(4, 2, 2).sum((1, 2)), rtol=1e-12)
