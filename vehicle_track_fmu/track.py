@@ -192,19 +192,36 @@ def generalized_alpha_parameters(rho_inf: float) -> tuple[float, float, float, f
     return am, af, 0.5 - am + af, 0.25 * (1 - am + af) ** 2
 
 
+def generalized_alpha_coefficients(dt: float, rho_inf: float):
+    """Coefficients of one generalized-α step on constant M, C, K:
+
+        K_eff = k_M M + k_C C + (1-αf) K,
+        K_eff u_{n+1} = (1-αf) f_{n+1} + αf f_n + M (mu u_n + mv v_n + ma a_n) + C (cu u_n + cv v_n + ca a_n)
+                        − αf K u_n.
+
+    Returns (k_M, k_C, (mu, mv, ma), (cu, cv, ca)).
+    """
+    am, af, g, b = generalized_alpha_parameters(rho_inf)
+    c0 = 1.0 / (b * dt * dt)
+    k_M, k_C = (1 - am) * c0, (1 - af) * g * dt * c0
+    m = ((1 - am) * c0, (1 - am) * c0 * dt, (1 - am) * c0 * dt * dt * (0.5 - b) - am)
+    c = ((1 - af) * g * dt * c0, (1 - af) * (g * dt * c0 * dt - 1) - af,
+         (1 - af) * (g * dt * c0 * dt * dt * (0.5 - b) - dt * (1 - g)))
+    return k_M, k_C, m, c
+
+
 def generalized_alpha_matrices(M, C, K, dt: float, rho_inf: float):
     """Effective matrix K_eff and the maps Ru, Rv, Ra of generalized-α on constant M, C, K.
 
     One step: K_eff u_{n+1} = (1-αf) f_{n+1} + αf f_n + Ru u_n + Rv v_n + Ra a_n (dense or sparse
     matrices alike).
     """
-    am, af, g, b = generalized_alpha_parameters(rho_inf)
-    c0 = 1.0 / (b * dt * dt)
-    Keff = (1 - am) * c0 * M + (1 - af) * g * dt * c0 * C + (1 - af) * K
-    Ru = (1 - am) * c0 * M + (1 - af) * g * dt * c0 * C - af * K
-    Rv = (1 - am) * c0 * dt * M + ((1 - af) * (g * dt * c0 * dt - 1) - af) * C
-    Ra = ((1 - am) * c0 * dt * dt * (0.5 - b) - am) * M \
-        + (1 - af) * (g * dt * c0 * dt * dt * (0.5 - b) - dt * (1 - g)) * C
+    _, af, _, _ = generalized_alpha_parameters(rho_inf)
+    k_M, k_C, m, c = generalized_alpha_coefficients(dt, rho_inf)
+    Keff = k_M * M + k_C * C + (1 - af) * K
+    Ru = m[0] * M + c[0] * C - af * K
+    Rv = m[1] * M + c[1] * C
+    Ra = m[2] * M + c[2] * C
     return Keff, Ru, Rv, Ra
 
 
@@ -224,8 +241,7 @@ class GeneralizedAlphaTrack:
         self.am, self.af, self.rho_inf = am, af, rho_inf
         self.c0 = 1.0 / (self.beta * dt * dt)
         M, C, K = track.M, track.C, track.K
-        Keff, Ru, Rv, Ra = generalized_alpha_matrices(M, C, K, dt, rho_inf)
-        Keff = Keff.tocsr()
+        Keff = generalized_alpha_matrices(M, C, K, dt, rho_inf)[0].tocsr()
         # how an implicit damper c on a DOF combination enters K_eff: (1-αf) γΔt c0 · c
         self.damper_factor = (1 - af) * self.gamma * dt * self.c0
         self.kd = int(np.max(np.abs(np.diff(np.array(Keff.nonzero()), axis=0))))
@@ -236,18 +252,18 @@ class GeneralizedAlphaTrack:
         self.chol = cholesky_banded(ab, lower=False, check_finite=False)
         self.M, self.C, self.K = M, C, K
         self.f_prev = np.zeros(n)
-        # the right-hand side is linear in (u, v, a): one sparse product with the stacked state (scipy's
-        # CSR product; a numba loop over the same pattern measured 1.5–2.5× slower)
-        self.R = sp.hstack([Ru, Rv, Ra]).tocsr()
+        # the right-hand side M (mu u + mv v + ma a) + C (cu u + cv v + ca a) − αf K u: one sparse product
+        # of [M C K] with the three combinations stacked (fewer entries than Ru, Rv, Ra on their common
+        # pattern; scipy's CSR product: a numba loop measured 1.5–2.5× slower)
+        _, _, m, c = generalized_alpha_coefficients(dt, rho_inf)
+        self._combination = np.array([m, c, (-af, 0.0, 0.0)])
+        self.R = sp.hstack([M, C, K]).tocsr()
         self._stack = np.empty(3 * n)
 
     def rhs(self, u, v, a, f_next=None):
         """Right-hand side Ru u + Rv v + Ra a + αf f_n + (1 − αf) f_{n+1} of the step; ``f_next`` None: no
         load at t_{n+1} (the constraint model's free motion, whose contact forces enter afterwards)."""
-        n = u.size
-        st = self._stack
-        st[:n], st[n:2 * n], st[2 * n:] = u, v, a
-        r = self.R @ st
+        r = self.R @ _stack_combinations(u, v, a, self._combination, self._stack)
         r += self.af * self.f_prev
         if f_next is not None:
             r += (1 - self.af) * f_next
@@ -287,6 +303,17 @@ class GeneralizedAlphaTrack:
             e[d] = 1.0
             G[:, j] = self.solve(e)[start:stop]
         return start - bay * tr.block, G
+
+
+@kernel
+def _stack_combinations(u, v, a, coefficients, out):
+    """out = [x_0; x_1; x_2] with x_k = c_k0 u + c_k1 v + c_k2 a (coefficients (3, 3)); returns out."""
+    n = u.size
+    for k in range(3):
+        c_u, c_v, c_a = coefficients[k, 0], coefficients[k, 1], coefficients[k, 2]
+        for i in range(n):
+            out[k * n + i] = c_u * u[i] + c_v * v[i] + c_a * a[i]
+    return out
 
 
 @kernel
