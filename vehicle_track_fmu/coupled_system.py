@@ -250,7 +250,8 @@ class VehicleTrackSystem:
     def contact_geometry(self, kin: WheelKinematics, irr):
         """Contact points per wheel and zone, and the vertical gap including all motions [m]."""
         tp = self.sc.track
-        de, phi_loc, de_max = _lateral_shift(kin.y, kin.roll, kin.rail_v, kin.rail_phi, irr["y"], tp.head_height)
+        de, phi_loc, de_table, de_max = _lateral_shift(kin.y, kin.roll, kin.rail_v, kin.rail_phi, irr["y"],
+                                                       tp.head_height, self.R0)
         if de_max > self.de_limit:
             w = int(np.argmax(np.abs(de)))
             raise Derailment(f"at t = {self.t:.4f} s wheel {WHEEL_NAMES[w]} is {de[w] * 1e3:+.1f} mm across the rail "
@@ -262,7 +263,7 @@ class VehicleTrackSystem:
             geo = self.geometry.search(de, phi_loc, SIGMA * kin.yaw, pert)
             const = self.contact_constants(geo)
         else:
-            geo, const = self.table.lookup(de - self.R0 * phi_loc)
+            geo, const = self.table.lookup(de_table)
         # the table's gap is of an unrolled wheel over the unperturbed rail: roll and irregularity added
         gap, dy, arm_signed = _contact_gap(geo.gap, geo.arm, geo.e_wheel, phi_loc, irr["r"], not self.is_3d, kin.z,
                                            kin.rail_w, kin.rail_phi, self.b0, tp.rail_half_spacing)
@@ -432,18 +433,20 @@ def _rail_prediction(u, v, acc, idx, dt):
 
 
 @kernel
-def _lateral_shift(y, roll, rail_v, rail_phi, irr_y, head_height):
+def _lateral_shift(y, roll, rail_v, rail_phi, irr_y, head_height, R0):
     """Each wheel's shift de (8,) across its rail head (towards the track centre +), the wheelset roll
-    in the wheel's frame φ_loc (8,), and max |de|: from the wheelset y, φ and the rail head's lateral
-    position (centre line + h φ_rail + alignment irregularity) [m, rad]."""
+    in the wheel's frame φ_loc (8,), the shift of the unrolled wheel de − R0 φ_loc at which a table of
+    contact points is read (the roll about the contact point), and max |de|: from the wheelset y, φ and
+    the rail head's lateral position (centre line + h φ_rail + alignment irregularity) [m, rad]."""
     n = y.size
-    de, phi_loc = np.empty(n), np.empty(n)
+    de, phi_loc, de_table = np.empty(n), np.empty(n), np.empty(n)
     de_max = 0.0
     for w in range(n):
         de[w] = SIGMA[w] * (y[w] - (rail_v[w] + head_height * rail_phi[w] + irr_y[w]))
         phi_loc[w] = SIGMA[w] * roll[w]
+        de_table[w] = de[w] - R0 * phi_loc[w]
         de_max = max(de_max, abs(de[w]))
-    return de, phi_loc, de_max
+    return de, phi_loc, de_table, de_max
 
 
 @kernel

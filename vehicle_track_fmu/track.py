@@ -34,7 +34,6 @@ from .compiled import kernel
 from .config import TrackParams
 
 NODE_DOF = 5               # w, w', v, v', phi
-_FIVE = np.arange(5)
 W, WX, V, VX, PHI = range(5)
 
 
@@ -63,7 +62,6 @@ class Track:
         C[:, 2, PHI] = [1, -1, 0, 0]                      # linear torsion
         C[:, 2, 5 + PHI] = [0, 1, 0, 0]
         self._shape_coefficients = C.reshape(4, 30)
-        self._idx_cache: dict = {}
 
     # ---- DOF numbering ----------------------------------------------------------------------
     def node_dof(self, rail: int, node: np.ndarray | int, k: int):
@@ -150,20 +148,8 @@ class Track:
         x_local: contact positions measured from the rear end of the window [m]; rail: 0 left, 1 right.
         Returns idx, Nw, Nv, Nphi with e.g. w(x) = (Nw * u[idx]).sum(1).
         """
-        node, N = _shape_functions(np.asarray(x_local, float), self.h, self.nodes_per_rail,
-                                   self._shape_coefficients)
-        key = (node.tobytes(), np.asarray(rail).tobytes())
-        idx = self._idx_cache.get(key)                      # the elements change every few steps only
-        if idx is None:
-            bay, local = np.divmod(node, self.epb)
-            n1 = bay * self.block + rail * self.rail_block + local * NODE_DOF
-            bay2, local2 = np.divmod(node + 1, self.epb)
-            n2 = bay2 * self.block + rail * self.rail_block + local2 * NODE_DOF
-            idx = np.concatenate([n1[:, None] + _FIVE, n2[:, None] + _FIVE], axis=1)
-            idx.flags.writeable = False
-            if len(self._idx_cache) > 4096:
-                self._idx_cache.clear()
-            self._idx_cache[key] = idx
+        idx, N = _shape_functions(np.asarray(x_local, float), np.asarray(rail), self.h, self.nodes_per_rail,
+                                  self.epb, self.block, self.rail_block, self._shape_coefficients)
         return idx, N[0], N[1], N[2]
 
     def static_solver(self):
@@ -331,17 +317,23 @@ def _newmark_rates(u, v, a, u1, dt, beta, gamma):
 
 
 @kernel
-def _shape_functions(x_local, h, nodes_per_rail, coefficients):
-    """Element (first node) and shape-function rows N (3, n, 10) — w, v, φ — at positions x_local (n,)
-    [m]: polynomials in ξ = x/h − node with the coefficients (4, 30) of [1, ξ, ξ², ξ³]."""
+def _shape_functions(x_local, rail, h, nodes_per_rail, elements_per_bay, block, rail_block, coefficients):
+    """Element DOF indices idx (n, 10) — the five DOFs of its first node, then of its second — and the
+    shape-function rows N (3, n, 10) — w, v, φ — at positions x_local (n,) [m] on the rails rail (n,)
+    (0 left, 1 right): polynomials in ξ = x/h − node with the coefficients (4, 30) of [1, ξ, ξ², ξ³].
+    DOFs are ordered bay by bay (block per bay, rail_block per rail within it, NODE_DOF per node)."""
     n = x_local.size
-    node = np.empty(n, np.int64)
+    idx = np.empty((n, 2 * NODE_DOF), np.int64)
     N = np.empty((3, n, 10))
     for k in range(n):
         s = x_local[k] / h
         e = min(max(int(s), 0), nodes_per_rail - 2) if s > 0.0 else 0
         xi = s - e
-        node[k] = e
+        for end in range(2):
+            node = e + end
+            first = (node // elements_per_bay) * block + rail[k] * rail_block + (node % elements_per_bay) * NODE_DOF
+            for d in range(NODE_DOF):
+                idx[k, end * NODE_DOF + d] = first + d
         p1, p2 = xi, xi * xi
         p3 = p2 * xi
         for f in range(3):
@@ -349,4 +341,4 @@ def _shape_functions(x_local, h, nodes_per_rail, coefficients):
                 c = f * 10 + j
                 N[f, k, j] = (coefficients[0, c] + p1 * coefficients[1, c] + p2 * coefficients[2, c]
                               + p3 * coefficients[3, c])
-    return node, N
+    return idx, N
