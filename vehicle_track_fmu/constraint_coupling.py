@@ -141,7 +141,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         self.F0 = -self.vehicle_load(f, geo, arm_signed)
         self.Fv_prev = np.zeros(N_DOF)              # F0 + contact forces: in balance at rest
         self.perfect_track = False
-        self.record(f, geo, irr, self.rail_extra(interp, kin.rail_w[0]), np.zeros(N_WHEELS))
+        self.record(f, geo, irr, self.rail_outputs(interp, kin.rail_w[0]), np.zeros(N_WHEELS))
 
     # ---- interface rows -------------------------------------------------------------------
     def _interface_rows(self, geo, arm_signed, dy, interp):
@@ -232,8 +232,8 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         f = ContactForces(*_contact_outputs(lam8, nu_pred, rel, closed, P, geo.delta, geo.const.a_unit,
                                             geo.const.b_unit), penetration=self._zeros8x2)
         Nw = interp[1]
-        extra = self.rail_extra(interp, Nw[0] @ u1[idx[0]])         # displacement at t_{n+1}
-        self.record(f, geo, irr, extra, self._irregularity_acceleration(geo, irr, f))
+        rail = self.rail_outputs(interp, Nw[0] @ u1[idx[0]])          # displacement at t_{n+1}
+        self.record(f, geo, irr, rail, self._irregularity_acceleration(geo, irr, f))
         if prof:
             t4 = time.perf_counter()
             self.timing["contact_geometry"] += t1 - t0

@@ -180,7 +180,7 @@ class VehicleTrackSystem:
         self._zeros8 = np.zeros(N_WHEELS)
         self.perfect_track = False   # True while the static equilibrium is computed
         self._irr_cache, self._irr_start = None, 0
-        self._last, self._raw = {}, None
+        self._last, self._rows, self._raw = {}, None, None
         self.t = 0.0
         self.n_steps = 0
         self.profile = profile
@@ -373,37 +373,50 @@ class VehicleTrackSystem:
             u = solver.solve(load)
         return u, load, N, interp
 
-    def rail_extra(self, interp, rail_w_ws1_L: float) -> dict:
-        """Rail outputs under wheelset 1, left: vertical and lateral acceleration (of the current track
-        state), and the given vertical displacement there [m]."""
+    RAIL_OUTPUT_KEYS = ("rail_az_ws1_L", "rail_ay_ws1_L", "rail_w_ws1_L")
+
+    def rail_outputs(self, interp, rail_w_ws1_L: float) -> np.ndarray:
+        """Rail outputs under wheelset 1, left (RAIL_OUTPUT_KEYS): vertical and lateral acceleration (of
+        the current track state) and the given vertical displacement there [m/s², m]."""
         idx, Nw, Nv, _ = interp
         ai = self.acc[idx[0]]
-        return {"rail_az_ws1_L": float(Nw[0] @ ai), "rail_ay_ws1_L": float(Nv[0] @ ai),
-                "rail_w_ws1_L": float(rail_w_ws1_L)}
+        return np.array([Nw[0] @ ai, Nv[0] @ ai, rail_w_ws1_L])
 
     # ---- outputs ---------------------------------------------------------------------------
-    def record(self, f, geo, irr, extra, a_irr=None):
-        """Keep what the outputs need; they are computed only when read (see ``last``).
+    def record(self, f, geo, irr, rail, a_irr=None):
+        """Keep what the outputs need; they are computed only when read (see ``output_rows``, ``last``).
 
-        ``a_irr`` (8,): the irregularity acceleration at the contact points, d²r/dt² [m/s², up +];
-        by default V² r_xx (a 2-D irregularity under a contact point that keeps its place on the head).
+        ``rail``: the rail outputs (rail_outputs); ``a_irr`` (8,): the irregularity acceleration at the
+        contact points, d²r/dt² [m/s², up +]; by default V² r_xx (a 2-D irregularity under a contact
+        point that keeps its place on the head).
         """
-        self._raw = (f, geo, self.V ** 2 * irr["r_xx"] if a_irr is None else a_irr, extra)
-        self._last = None
+        self._raw = (f, geo, self.V ** 2 * irr["r_xx"] if a_irr is None else a_irr, rail)
+        self._rows = self._last = None
+
+    def output_rows(self):
+        """Outputs of the last step as arrays: per-wheel rows (18, 8) in the order of WHEEL_OUTPUT_KEYS,
+        H per wheelset (4,), the rail outputs (3,) (RAIL_OUTPUT_KEYS)."""
+        if self._rows is None:
+            f, geo, a_irr, rail = self._raw
+            table, H = wheel_outputs(f, geo, self.static_load, a_irr)
+            self._rows = (table, H, rail)
+        return self._rows
 
     @property
     def last(self) -> dict:
-        """Outputs of the last step: "wheel" {key: (8,)} (WHEEL_OUTPUT_KEYS), "H" (4,), the
-        rail outputs, and "wheel_table" (18, 8), the same per-wheel values as rows in that order."""
+        """Outputs of the last step by name: "wheel" {key: (8,)} (WHEEL_OUTPUT_KEYS), "H" (4,), the rail
+        outputs (RAIL_OUTPUT_KEYS), and "wheel_table" (18, 8), the per-wheel values as rows."""
         if self._last is None:
-            f, geo, a_irr, extra = self._raw
-            table, H = wheel_outputs(f, geo, self.static_load, a_irr)
-            self._last = {"wheel": dict(zip(WHEEL_OUTPUT_KEYS, table)), "H": H, "wheel_table": table, **extra}
+            table, H, rail = self.output_rows()
+            self._last = {"wheel": dict(zip(WHEEL_OUTPUT_KEYS, table)), "H": H, "wheel_table": table,
+                          **dict(zip(self.RAIL_OUTPUT_KEYS, rail.tolist()))}
         return self._last
 
     @last.setter
     def last(self, value: dict):
         self._last = value
+        self._rows = ((value["wheel_table"], value["H"], np.array([value[k] for k in self.RAIL_OUTPUT_KEYS]))
+                      if "wheel_table" in value else None)
 
 
 def _copied(v):

@@ -96,7 +96,7 @@ class HertzCoupledModel(VehicleTrackSystem):
         self.F0 = -self.vehicle_load(f, geo, arm_signed)      # gravity + suspension preload
         self.perfect_track = False
         self.qdd[:] = 0.0
-        self.record(f, geo, irr, self.rail_extra(interp, kin.rail_w[0]))
+        self.record(f, geo, irr, self.rail_outputs(interp, kin.rail_w[0]))
 
     # ---------------------------------------------------------------------------------------
     def _prepare_local_compliance(self):
@@ -140,7 +140,7 @@ class HertzCoupledModel(VehicleTrackSystem):
         self.qdd_prev = self.qdd
         self.qdd = F * self.Minv
         t4 = time.perf_counter() if prof else 0.0
-        self.record(f, geo, irr, self.rail_extra(interp, kin.rail_w[0]))
+        self.record(f, geo, irr, self.rail_outputs(interp, kin.rail_w[0]))
         if prof:
             self.timing["other"] += (t1 - t0) + (time.perf_counter() - t4)
             self.timing["track"] += t3 - t2

@@ -136,24 +136,27 @@ class Simulator:
     def output_vector(self) -> np.ndarray:
         """All outputs in the order of OUTPUT_NAMES (per wheel, then wheelsets, then the rest)."""
         m = self.model
-        last = m.last
-        per_wheel = last["wheel_table"][_PER_WHEEL_ROWS].T.ravel()                  # wheel-major
-        rest = np.empty(_N_REST)
-        rest[:4] = last["H"]
+        table, H, rail = m.output_rows()
+        out = np.empty(len(OUTPUT_NAMES))
+        out[:_N_PER_WHEEL] = table.take(_PER_WHEEL_FLAT)                             # wheel-major
+        rest = out[_N_PER_WHEEL:]
+        rest[:4] = H
         rest[4], rest[5] = m.qdd[_I_CARBODY_Z], m.qdd[_I_CARBODY_Y]
         rest[6:10] = m.carbody_secondary_velocity()
-        rest[10], rest[11], rest[12] = last["rail_az_ws1_L"], last["rail_ay_ws1_L"], last["rail_w_ws1_L"]
+        rest[10:13] = rail
         rest[13] = m.x_c + m.half_span
-        return np.concatenate([per_wheel, rest])
+        return out
 
 
 _INPUT_INDEX = {name: i for i, name in enumerate(INPUT_NAMES)}
-_PER_WHEEL_ROWS = np.array([WHEEL_OUTPUT_KEYS.index(k) for k in PER_WHEEL_KEYS])
+# the per-wheel outputs (wheel-major, PER_WHEEL_KEYS per wheel) as positions in the flat (18, 8) table
+_PER_WHEEL_FLAT = np.array([WHEEL_OUTPUT_KEYS.index(k) * len(WHEEL_NAMES) + w
+                            for w in range(len(WHEEL_NAMES)) for k in PER_WHEEL_KEYS])
+_N_PER_WHEEL = _PER_WHEEL_FLAT.size
 _I_CARBODY_Z, _I_CARBODY_Y = dof("carbody", "z"), dof("carbody", "y")
 _REST_NAMES = ([f"ws{j}.H" for j in range(1, 5)] + ["carbody.az", "carbody.ay"]
                + [f"carbody.vz_sec.{t}" for t in ("b1L", "b1R", "b2L", "b2R")]
                + ["rail.L.az_ws1", "rail.L.ay_ws1", "rail.L.w_ws1", "x_vehicle"])
-_N_REST = len(_REST_NAMES)
 assert OUTPUT_NAMES == [f"{w}.{k}" for w in WHEEL_NAMES for k in PER_WHEEL_KEYS] + _REST_NAMES
 
 
