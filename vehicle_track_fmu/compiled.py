@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 try:
     if os.environ.get("VTF_DISABLE_NUMBA", "") not in ("", "0"):
         raise ImportError("disabled by VTF_DISABLE_NUMBA")
@@ -26,3 +28,11 @@ def kernel(fn):
     if numba is None:
         return fn
     return numba.njit(cache=True, nogil=True)(fn)
+
+
+def float_arrays(*arrays, shape=None) -> list:
+    """The arrays as C-contiguous float64 arrays of one shape — ``shape``, or else their broadcast
+    shape — as the kernels take them; no copy where they already are."""
+    out = [np.ascontiguousarray(v, dtype=float) for v in arrays]
+    target = shape if shape is not None else np.broadcast_shapes(*(v.shape for v in out))
+    return [v if v.shape == tuple(target) else np.ascontiguousarray(np.broadcast_to(v, target)) for v in out]

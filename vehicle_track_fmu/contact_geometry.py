@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import savgol_filter
 
-from .compiled import kernel
+from .compiled import float_arrays, kernel
 from .config import ConfigError
 from .profiles import Profile
 
@@ -113,10 +113,9 @@ class ContactGeometry:
         """
         de = np.atleast_1d(np.asarray(de, float))
         n = de.size
-        phi = np.zeros(n) if phi is None else np.broadcast_to(np.asarray(phi, float), (n,))
-        psi = np.zeros(n) if psi is None else np.broadcast_to(np.asarray(psi, float), (n,))
+        phi, psi = float_arrays(0.0 if phi is None else phi, 0.0 if psi is None else psi, shape=(n,))
         perturbed = rail_perturbation is not None
-        rp = np.broadcast_to(rail_perturbation, (n, self.n_rail)) if perturbed else np.zeros((1, 1))
+        rp = float_arrays(rail_perturbation, shape=(n, self.n_rail))[0] if perturbed else np.zeros((1, 1))
         gap, e_tape, sin_theta = _wheel_rail_gaps(de, phi, psi, rp, perturbed, self.ew, self.zw, self.dzw, self.R0,
                                                   self.b0, self.er0, self.step, self.zr, self.gap_ref)
         return self._minima(gap, e_tape, sin_theta, perturbed)

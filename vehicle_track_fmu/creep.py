@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .compiled import kernel
+from .compiled import float_arrays, kernel
 
 # Kalker (1990), Three-dimensional elastic bodies in rolling contact, Table E.3 (via PHYSICS.md §5).
 # Rows: a/b = 0.1 ... 1.0, then b/a = 0.9 ... 0.1. Columns per coefficient: nu = 0, 0.25, 0.5.
@@ -67,8 +67,8 @@ class KalkerCoefficients:
 
     def __call__(self, a, b):
         """(C11, C22, C23, C33) arrays for semi-axes a (rolling direction), b."""
-        a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
-        c = _kalker_interpolate(np.array(a).ravel(), np.array(b).ravel(), self.stack)
+        a, b = float_arrays(a, b)
+        c = _kalker_interpolate(a.ravel(), b.ravel(), self.stack)
         return tuple(v.reshape(a.shape) for v in c)
 
 

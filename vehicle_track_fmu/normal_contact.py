@@ -19,7 +19,7 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
 
-from .compiled import kernel
+from .compiled import float_arrays, kernel
 
 
 def zhai_coefficient(radius_m, conical: bool) -> np.ndarray:
@@ -81,12 +81,12 @@ def hertz_ellipse(N, A, B, E_modulus: float, poisson: float):
     Returns (a_major_along_A, b_along_B, approach_delta [m], p0 [Pa]); 'a' is the semi-axis in the
     direction of curvature A. Both bodies steel with the given E [Pa] and nu.
     """
-    N, A, B = np.broadcast_arrays(*(np.asarray(v, float) for v in (N, A, B)))
-    shape = A.shape
+    N, A, B = float_arrays(N, A, B)
     e_star = E_modulus / (2 * (1 - poisson ** 2))            # 1/E* = 2 (1 - nu^2)/E
     lr, m_t, n_t, K_t = _mn_table()
-    out = _hertz_ellipse(*(np.array(v).ravel() for v in (N, A, B)), e_star, lr[1] - lr[0], m_t, n_t, K_t)
-    return tuple(v.reshape(shape) for v in out)
+    out = _hertz_ellipse(N.ravel(), A.ravel(), B.ravel(), e_star, lr[1] - lr[0], m_t, n_t, K_t)
+    return tuple(v.reshape(A.shape) for v in out)
+
 
 
 @kernel
