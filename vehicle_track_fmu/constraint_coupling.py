@@ -444,16 +444,7 @@ def _contact_response(lam, Jw, Jr, cp, G_cand, Gv, one_minus_af):
     """J ΔX (16, 4) the contact forces λ (16, 4) cause at every contact: (1 − αf) J K_eff⁻¹ Jᵀ λ, with
     the rail taking −λ (vehicle part from Gv, rail part from G_cand as in _interface_compliance)."""
     n_w, n_z, n_d = Jw.shape[0], Jw.shape[1], Jr.shape[3]
-    gen = np.zeros((n_w // 2, 5))                 # generalised forces on the wheelsets
-    load = np.zeros((n_w, n_d))                   # on each wheel's rail element DOFs (the rail takes −λ)
-    for w in range(n_w):
-        for z in range(n_z):
-            c = w * n_z + z
-            for d in range(4):
-                for p in range(5):
-                    gen[w // 2, p] += Jw[w, z, d, p] * lam[c, d]
-                for p in range(n_d):
-                    load[w, p] -= Jr[w, z, d, p] * lam[c, d]
+    gen, load = _generalised_contact_forces(Jw, Jr, lam.reshape(n_w, n_z, 4))
     dq = np.zeros((n_w // 2, 5))
     for a in range(n_w // 2):
         for b in range(n_w // 2):
@@ -470,16 +461,13 @@ def _contact_response(lam, Jw, Jr, cp, G_cand, Gv, one_minus_af):
                 for q in range(n_d):
                     acc += G_cand[cp[w, p], cp[w2, q]] * load[w2, q]
             du[w, p] = acc
-    rel = np.zeros((n_w * n_z, 4))
+    dq_wheel = np.empty((n_w, 5))
     for w in range(n_w):
-        for z in range(n_z):
-            for d in range(4):
-                g = 0.0
-                for p in range(5):
-                    g += Jw[w, z, d, p] * dq[w // 2, p]
-                for p in range(n_d):
-                    g -= Jr[w, z, d, p] * du[w, p]
-                rel[w * n_z + z, d] = one_minus_af * g
+        dq_wheel[w] = dq[w // 2]
+    rel = _rows_times_motion(Jw, Jr, dq_wheel, du)
+    for c in range(n_w * n_z):
+        for d in range(4):
+            rel[c, d] = one_minus_af * rel[c, d]
     return rel
 
 
@@ -564,43 +552,68 @@ def _interface_system(k, compliance, D, P, e, g_n, F_pred):
 
 
 @kernel
-def _contact_loads(Jw, Jr, lam, idx, n_track):
-    """Generalised forces of the contact forces λ (8, 2, 4) on the wheelsets (20,) and, with the
-    opposite sign, on the track (n_track,)."""
+def _generalised_contact_forces(Jw, Jr, lam):
+    """Generalised forces of the contact forces λ (8, 2, 4) on the wheelsets (4, 5) = Jwᵀ λ, and on each
+    wheel's rail element DOFs (8, 10) = −Jrᵀ λ (the rail takes −λ)."""
     n_w, n_z = lam.shape[0], lam.shape[1]
-    gen = np.zeros(5 * (n_w // 2))
-    load = np.zeros(n_track)
+    gen = np.zeros((n_w // 2, 5))
+    load = np.zeros((n_w, Jr.shape[3]))
     for w in range(n_w):
-        ws = w // 2
         for kk in range(5):
             acc = 0.0
             for z in range(n_z):
                 for d in range(4):
                     acc += Jw[w, z, d, kk] * lam[w, z, d]
-            gen[5 * ws + kk] += acc
+            gen[w // 2, kk] += acc
         for kk in range(Jr.shape[3]):
             acc = 0.0
             for z in range(n_z):
                 for d in range(4):
                     acc += Jr[w, z, d, kk] * lam[w, z, d]
-            load[idx[w, kk]] -= acc
+            load[w, kk] = -acc
     return gen, load
+
+
+@kernel
+def _contact_loads(Jw, Jr, lam, idx, n_track):
+    """Generalised forces of the contact forces λ (8, 2, 4) on the wheelsets (20,) and, with the
+    opposite sign, on the track (n_track,)."""
+    gen, load_local = _generalised_contact_forces(Jw, Jr, lam)
+    load = np.zeros(n_track)
+    for w in range(idx.shape[0]):
+        for kk in range(idx.shape[1]):
+            load[idx[w, kk]] += load_local[w, kk]
+    return gen.ravel(), load
 
 
 @kernel
 def _relative_motion(Jw, Jr, dq, wheel_dofs, u, idx, u_pred):
     """J ΔX (16, 4): motion of each wheel's contact point relative to the rail's along x, t, n, n_K
     from the prediction — wheelset Δq (over the vehicle DOFs) and rail u[idx] − u_pred."""
+    n_w, n_d = idx.shape
+    dq_wheel, du = np.empty((n_w, 5)), np.empty((n_w, n_d))
+    for w in range(n_w):
+        for p in range(5):
+            dq_wheel[w, p] = dq[wheel_dofs[w, p]]
+        for p in range(n_d):
+            du[w, p] = u[idx[w, p]] - u_pred[w, p]
+    return _rows_times_motion(Jw, Jr, dq_wheel, du)
+
+
+@kernel
+def _rows_times_motion(Jw, Jr, dq_wheel, du_rail):
+    """J ΔX (16, 4) = Jw Δq − Jr Δu per contact: each wheel's wheelset motion dq_wheel (8, 5) and its rail
+    element's DOF motion du_rail (8, 10)."""
     n_w, n_z = Jw.shape[0], Jw.shape[1]
     rel = np.zeros((n_w * n_z, 4))
     for w in range(n_w):
         for z in range(n_z):
             for d in range(4):
                 g = 0.0
-                for kk in range(5):
-                    g += Jw[w, z, d, kk] * dq[wheel_dofs[w, kk]]
-                for kk in range(Jr.shape[3]):
-                    g -= Jr[w, z, d, kk] * (u[idx[w, kk]] - u_pred[w, kk])
+                for p in range(5):
+                    g += Jw[w, z, d, p] * dq_wheel[w, p]
+                for p in range(Jr.shape[3]):
+                    g -= Jr[w, z, d, p] * du_rail[w, p]
                 rel[w * n_z + z, d] = g
     return rel
 
