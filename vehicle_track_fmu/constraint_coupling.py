@@ -77,7 +77,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         Mv = np.diag(self.vehicle.M)
         Keff, Ru, Rv, Ra = generalized_alpha_matrices(Mv, self.vehicle.C, self.vehicle.K, dt, rho_inf)
         self.Kv_inv = np.linalg.inv(Keff)
-        self.Rv = np.hstack([Ru, Rv, Ra])
+        self.R_vehicle = np.hstack([Ru, Rv, Ra])                                 # (35, 105)
         self.Kv_ws = self.Kv_inv[:, self.ws_dofs]                                  # (35, 20)
         self.Gv = np.ascontiguousarray(                                           # (4, 4, 5, 5)
             self.Kv_inv[np.ix_(self.ws_dofs, self.ws_dofs)].reshape(4, 5, 4, 5).transpose(0, 2, 1, 3))
@@ -191,7 +191,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         # Newmark's known parts, the prediction with a_{n+1} = a_n (where the contacts are linearised)
         # and the vehicle's free motion at t_{n+1}: every load known except the contact forces at t_{n+1}
         q_hat, qd_tilde, q_pred, qd_pred, q_star, F_known = _vehicle_free_motion(
-            self.q, self.qd, self.qdd, self.Kv_inv, self.Rv, self.F0, self.act_map, self.inputs.actuator,
+            self.q, self.qd, self.qdd, self.Kv_inv, self.R_vehicle, self.F0, self.act_map, self.inputs.actuator,
             self.Fv_prev, af, dt, beta, gam)
         interp = self.rail_interpolation()
         idx = interp[0]
@@ -220,7 +220,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
                                  f"{N_max / 1e3:.0f} kN (> {FORCE_BREAKDOWN} × the static load): "
                                  "the model has left its range (violent flange contact or derailment)")
         lam8 = lam.reshape(N_WHEELS, 2, 4)
-        # apply the contact forces: vehicle through its K_eff⁻¹ columns, track by a second solve
+        # apply the contact forces: track by a second solve, vehicle through its K_eff⁻¹ columns
         u1 = u_star + (1 - af) * ga.solve(load)
         t3 = time.perf_counter() if prof else 0.0
         self.q, self.qd, self.qdd, self.Fv_prev = _vehicle_update(q_star, self.Kv_ws, gen_ws, q_hat, qd_tilde, F_known,
@@ -231,7 +231,6 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         self.active = lam8[:, :, N] > 0
         f = ContactForces(*_contact_outputs(lam8, nu_pred, rel, closed, P, geo.delta, geo.const.a_unit,
                                             geo.const.b_unit), penetration=self._zeros8x2)
-        Nw = interp[1]
         rail = self.rail_outputs(interp, Nw[0] @ u1[idx[0]])          # displacement at t_{n+1}
         self.record(f, geo, irr, rail, self._irregularity_acceleration(geo, irr, f))
         if prof:
