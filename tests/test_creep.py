@@ -88,3 +88,28 @@ def test_fastsim_reproduces_kalker_linear_theory_at_small_creepage(bound):
         F = fastsim(xi, eta, spin, a, b, 80e3, G, 0.3, k, 120, 120, bound)
         L = kalker_linear(xi, eta, spin, a, b, G, k)
         assert F[comp][0] == pytest.approx(L[comp], rel=2e-3), (xi, eta, spin)
+
+
+@pytest.mark.parametrize("law", ["kalker-she", "kalker-linear", "fastsim-parabolic", "fastsim-elliptic"])
+def test_implicit_lateral_creep_solves_its_equation(law):
+    """Fη = law(η0 + m Fη) per contact, for every creep law, from stick to full slip and for an unloaded
+    contact; the residual within the solve's tolerance (1e-7 μN)."""
+    from vehicle_track_fmu.wheel_rail import CreepModel
+    rng = np.random.default_rng(3)
+    n = 40
+    cm = CreepModel(law, 0.3, 82e9, 210e9, 0.28, 55.6)
+    N = rng.uniform(2e3, 9e4, n)
+    N[0] = 0.0
+    scale = np.cbrt(N + 1.0)
+    a, b = 4.5e-4 * scale, 8e-4 * scale
+    xi, spin = rng.normal(0, 1e-3, n), rng.normal(0, 0.3, n)
+    eta0 = rng.normal(0, 3e-3, n)
+    mobility = rng.uniform(0, 3e-7, n)
+    coeffs = cm.coeffs(a, b)
+    Fxi, Feta, Ms, eta = cm.lateral_implicit(xi, spin, N, a, b, coeffs, eta0, mobility)
+    assert np.allclose(eta, eta0 + mobility * Feta, rtol=0, atol=1e-15)
+    Fx_law, Fy_law, Mz_law = cm.forces(xi, eta, spin, N, a, b, coeffs)
+    assert np.all(np.abs(Feta - Fy_law) <= 1e-7 * 0.3 * N + 2e-6)
+    assert np.allclose(Fxi, Fx_law, rtol=1e-12, atol=1e-9) and np.allclose(Ms, Mz_law, rtol=1e-12, atol=1e-12)
+    assert Feta[0] == Fxi[0] == Ms[0] == 0.0
+    assert np.abs(Feta).max() > 0.5 * 0.3 * N.max() * 0.1          # some contacts well into the creep curve

@@ -40,12 +40,15 @@ def _run(model_cls, overrides, steps):
     return m, np.array(Q)
 
 
-@pytest.mark.parametrize("model", ["constraint", "hertz"])
+@pytest.mark.parametrize("model", ["constraint", "hertz", "hertz-fastsim"])
 def test_compiled_kernels_equal_python(model, monkeypatch):
     from vehicle_track_fmu.constraint_coupling import ConstraintCoupledModel
     from vehicle_track_fmu.hertz_coupling import HertzCoupledModel
+    hertz = ['contact_model="hertz"', "dt=1e-4", "distance_m=60"]
     cls, over, steps = {"constraint": (ConstraintCoupledModel, ["distance_m=60"], 60),
-                        "hertz": (HertzCoupledModel, ['contact_model="hertz"', "dt=1e-4", "distance_m=60"], 400)}[model]
+                        "hertz": (HertzCoupledModel, hertz, 400),
+                        # FASTSIM interpreted is slow (16 × 16 cells per law evaluation): a short stretch
+                        "hertz-fastsim": (HertzCoupledModel, hertz + ['creep_law="fastsim-parabolic"'], 30)}[model]
     m_c, Q_c = _run(cls, over, steps)
     assert _interpreted(monkeypatch) >= 15          # every kernel module was found
     m_p, Q_p = _run(cls, over, steps)

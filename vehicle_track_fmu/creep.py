@@ -112,50 +112,15 @@ def shen_hedrick_elkins(Fx, Fy, Mz, normal_force, friction):
 
 def fastsim(xi, eta, spin, a, b, normal_force, G, friction, coeffs: KalkerCoefficients,
             n_x: int = 40, n_y: int = 40, bound: str = "parabolic"):
-    """Kalker's FASTSIM (VSD 11 (1982) 1–13), vectorised over contacts; returns (Fx, Fy, Mz).
-
-    Strips across y (n_y, uniform), each marched from its leading edge x = a(y) to -a(y) in n_x cells.
-    Flexibilities L1 = 8a/(3 C11 G), L2 = 8a/(3 C22 G), L3 = pi a sqrt(a/b)/(4 C23 G). Traction bound
-    ``mu p_z`` with p_z parabolic (Kalker's original, 2N/(pi a b)(1 - x²/a² - y²/b²)) or elliptic
-    (Hertz, 3N/(2 pi a b) sqrt(1 - x²/a² - y²/b²)). Slip tractions are scaled back onto the bound.
-    """
-    xi, eta, spin, a, b, N = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, float))
-                                                   for v in (xi, eta, spin, a, b, normal_force)))
+    """Kalker's FASTSIM (VSD 11 (1982) 1–13) for every contact (arrays of one shape, or scalars);
+    returns (Fx, Fy, Mz). The per-contact algorithm is :func:`fastsim_contact`."""
+    if bound not in ("parabolic", "elliptic"):
+        raise ValueError(f"FASTSIM traction bound must be 'parabolic' or 'elliptic', got {bound!r}")
+    xi, eta, spin, a, b, N = float_arrays(*(np.atleast_1d(v) for v in (xi, eta, spin, a, b, normal_force)))
     C11, C22, C23, _ = coeffs(a, b)
-    L1 = 8 * a / (3 * C11 * G)
-    L2 = 8 * a / (3 * C22 * G)
-    L3 = np.pi * a * np.sqrt(a / b) / (4 * C23 * G)
-    yb = (np.arange(n_y) + 0.5) / n_y * 2 - 1                 # strip centres, y/b in (-1, 1)
-    y = yb[None, :] * b[:, None]                               # (c, n_y)
-    ay = a[:, None] * np.sqrt(1 - yb[None, :] ** 2)            # half-length of each strip
-    dx = 2 * ay / n_x
-    dy = 2 * b[:, None] / n_y
-    px = np.zeros_like(y)
-    py = np.zeros_like(y)
-    Fx = np.zeros(a.shape)
-    Fy = np.zeros(a.shape)
-    Mz = np.zeros(a.shape)
-    for j in range(n_x):
-        x = ay - (j + 0.5) * dx                               # cell centre, marching rearwards
-        step = dx if j else 0.5 * dx                          # leading edge -> first centre: half a cell
-        x_mid = x + 0.5 * step                                # midpoint rule: exact in the linear limit
-        px = px - step * (xi[:, None] / L1[:, None] - spin[:, None] * y / L3[:, None])
-        py = py - step * (eta[:, None] / L2[:, None] + spin[:, None] * x_mid / L3[:, None])
-        rho = np.clip(1 - (x / a[:, None]) ** 2 - (y / b[:, None]) ** 2, 0, None)
-        if bound == "parabolic":
-            pz = 2 * N[:, None] / (np.pi * a[:, None] * b[:, None]) * rho
-        else:
-            pz = 3 * N[:, None] / (2 * np.pi * a[:, None] * b[:, None]) * np.sqrt(rho)
-        limit = friction * pz
-        p = np.hypot(px, py)
-        scale = np.where(p > limit, limit / np.where(p > 0, p, 1.0), 1.0)
-        px = px * scale
-        py = py * scale
-        dA = dx * dy
-        Fx += (px * dA).sum(1)
-        Fy += (py * dA).sum(1)
-        Mz += ((x * py - y * px) * dA).sum(1)
-    return Fx, Fy, Mz
+    out = _fastsim_contacts(xi.ravel(), eta.ravel(), spin.ravel(), a.ravel(), b.ravel(), N.ravel(), C11.ravel(),
+                            C22.ravel(), C23.ravel(), G, friction, n_x, n_y, bound == "elliptic")
+    return tuple(v.reshape(a.shape) for v in out)
 
 
 # ---- compiled per-contact kernels (numba when installed, see compiled.py) ------------------------
@@ -192,16 +157,88 @@ def kalker_she_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, C33, G,
 
 
 @kernel
-def lateral_creep_implicit(xi, spin, normal_force, a, b, C11, C22, C23, C33, G, friction, she,
+def fastsim_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, G, friction, n_x, n_y, elliptic):
+    """Kalker's FASTSIM (VSD 11 (1982) 1–13) for one contact: (Fx, Fy, Mz) [N, N, N m].
+
+    Strips across y (n_y, uniform), each marched from its leading edge x = a(y) to −a(y) in n_x cells.
+    Flexibilities L1 = 8a/(3 C11 G), L2 = 8a/(3 C22 G), L3 = π a √(a/b)/(4 C23 G). Traction bound μ p_z,
+    p_z parabolic (Kalker's original, 2N/(π a b)(1 − x²/a² − y²/b²)) or, with ``elliptic``, Hertz's
+    3N/(2π a b) √(1 − x²/a² − y²/b²). Slip tractions are scaled back onto the bound. Zero for N ≤ 0.
+    """
+    if normal_force <= 0.0:
+        return 0.0, 0.0, 0.0
+    L1 = 8.0 * a / (3.0 * C11 * G)
+    L2 = 8.0 * a / (3.0 * C22 * G)
+    L3 = math.pi * a * math.sqrt(a / b) / (4.0 * C23 * G)
+    p_scale = (3.0 / (2.0 * math.pi) if elliptic else 2.0 / math.pi) * normal_force / (a * b)
+    dy = 2.0 * b / n_y
+    Fx, Fy, Mz = 0.0, 0.0, 0.0
+    for k in range(n_y):
+        yb = (k + 0.5) / n_y * 2.0 - 1.0                       # strip centre, y/b in (−1, 1)
+        y = yb * b
+        ay = a * math.sqrt(1.0 - yb * yb)                      # half-length of the strip
+        dx = 2.0 * ay / n_x
+        px, py = 0.0, 0.0
+        for j in range(n_x):
+            x = ay - (j + 0.5) * dx                            # cell centre, marching rearwards
+            step = dx if j else 0.5 * dx                       # leading edge → first centre: half a cell
+            x_mid = x + 0.5 * step                             # midpoint rule: exact in the linear limit
+            px -= step * (xi / L1 - spin * y / L3)
+            py -= step * (eta / L2 + spin * x_mid / L3)
+            rho = max(1.0 - (x / a) ** 2 - (y / b) ** 2, 0.0)
+            limit = friction * p_scale * (math.sqrt(rho) if elliptic else rho)
+            p = math.hypot(px, py)
+            if p > limit:                                      # slip: back onto the traction bound
+                px *= limit / p
+                py *= limit / p
+            dA = dx * dy
+            Fx += px * dA
+            Fy += py * dA
+            Mz += (x * py - y * px) * dA
+    return Fx, Fy, Mz
+
+
+@kernel
+def _fastsim_contacts(xi, eta, spin, a, b, normal_force, C11, C22, C23, G, friction, n_x, n_y, elliptic):
+    n = xi.size
+    Fx, Fy, Mz = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        Fx[i], Fy[i], Mz[i] = fastsim_contact(xi[i], eta[i], spin[i], a[i], b[i], normal_force[i], C11[i], C22[i],
+                                              C23[i], G, friction, n_x, n_y, elliptic)
+    return Fx, Fy, Mz
+
+
+# creep laws of the per-contact solves
+LAW_KALKER, LAW_KALKER_SHE, LAW_FASTSIM_PARABOLIC, LAW_FASTSIM_ELLIPTIC = range(4)
+LAW_CODES = {"kalker-linear": LAW_KALKER, "kalker-she": LAW_KALKER_SHE, "fastsim-parabolic": LAW_FASTSIM_PARABOLIC,
+             "fastsim-elliptic": LAW_FASTSIM_ELLIPTIC}
+
+
+@kernel
+def creep_forces_contact(law, xi, eta, spin, a, b, normal_force, C11, C22, C23, C33, G, friction, n_cells):
+    """(Fξ, Fη, Ms, kη) of one contact by the creep law ``law`` (LAW_CODES); kη = −∂Fη/∂η of Kalker's
+    law (with SHE's tangent); for FASTSIM only its linear limit (the implicit solve brackets FASTSIM's
+    root instead of using Newton)."""
+    if law == LAW_KALKER or law == LAW_KALKER_SHE:
+        return kalker_she_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, C33, G, friction,
+                                  law == LAW_KALKER_SHE)
+    Fx, Fy, Mz = fastsim_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, G, friction, n_cells, n_cells,
+                                 law == LAW_FASTSIM_ELLIPTIC)
+    return Fx, Fy, Mz, G * a * b * C22
+
+
+@kernel
+def lateral_creep_implicit(law, xi, spin, normal_force, a, b, C11, C22, C23, C33, G, friction, n_cells,
                            eta0, mobility, newton_iterations, bracket_iterations):
     """Solve Fη = law(η0 + m Fη) per contact (the rail's creep damping taken implicitly).
 
     ``mobility`` m [1/N] maps the creep force to the lateral creepage it induces through the rail's
     response within the step. g(F) = F − law(η0 + m F) increases with F (g' = 1 + m kη ≥ 1) and changes
     sign within |F| ≤ μN. Newton from the explicit force converges in two or three steps (one for the
-    linear law); near saturation (flat law, steep stick) it may not, and then the root is bracketed in
-    [−μN, μN] and found by the Illinois variant of regula falsi (Dowell & Jarratt, BIT 11 (1971) 168–174).
-    Arrays of one shape over the contacts; returns (Fξ, Fη, Ms, η) at the solution.
+    linear law); near saturation (flat law, steep stick) it may not — nor FASTSIM, whose slope is only
+    approximate — and then the root is bracketed in [−μN, μN] and found by the Illinois variant of
+    regula falsi (Dowell & Jarratt, BIT 11 (1971) 168–174). ``law``: LAW_CODES; FASTSIM on n_cells²
+    cells. Arrays of one shape over the contacts; returns (Fξ, Fη, Ms, η) at the solution.
     """
     shape = eta0.shape
     Fxi, Feta, Ms, eta = np.zeros(shape), np.zeros(shape), np.zeros(shape), eta0.copy()
@@ -213,7 +250,7 @@ def lateral_creep_implicit(xi, spin, normal_force, a, b, C11, C22, C23, C33, G, 
         x, s, e0, m = xi[i], spin[i], eta0[i], mobility[i]
 
         def lateral(e):                        # (Fη, kη) at creepage e
-            r = kalker_she_contact(x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, she)
+            r = creep_forces_contact(law, x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells)
             return r[1], r[3]
 
         bound = friction * N * (1.0 + 1e-9) + 1e-6
@@ -226,7 +263,7 @@ def lateral_creep_implicit(xi, spin, normal_force, a, b, C11, C22, C23, C33, G, 
             if abs(step) <= 1e-4 * bound:      # quadratic convergence: the error left is ~1e-6 of this
                 converged = True
                 break
-        if she and not converged:
+        if not converged:
             tol = 1e-7 * bound + 1e-6
             lo, hi = -bound, bound
             g_lo = lo - lateral(e0 + m * lo)[0]
@@ -245,6 +282,6 @@ def lateral_creep_implicit(xi, spin, normal_force, a, b, C11, C22, C23, C33, G, 
                 if abs(g_hi) <= tol:
                     break
         e = e0 + m * F
-        r = kalker_she_contact(x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, she)
+        r = creep_forces_contact(law, x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells)
         Fxi[i], Feta[i], Ms[i], eta[i] = r[0], F, r[2], e
     return Fxi, Feta, Ms, eta

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .compiled import kernel
-from .creep import KalkerCoefficients, fastsim, kalker_linear, lateral_creep_implicit, shen_hedrick_elkins
+from .creep import (LAW_CODES, KalkerCoefficients, fastsim, kalker_linear, lateral_creep_implicit,
+                    shen_hedrick_elkins)
 
 N_WHEELS = 8
 WHEELSET_OF_WHEEL = np.repeat(np.arange(4), 2)
@@ -47,10 +48,8 @@ class CreepModel:
         """(Fξ, Fη, Ms) on the wheel for every contact, zero where N = 0."""
         G, mu = self.shear_modulus, self.friction
         if self.law.startswith("fastsim"):
-            shape = N.shape
-            Fx, Fy, Mz = fastsim(xi.ravel(), eta.ravel(), spin.ravel(), a.ravel(), b.ravel(), N.ravel(), G, mu,
-                                 self.coeffs, n_x=16, n_y=16, bound=self.law.split("-")[1])
-            Fx, Fy, Mz = Fx.reshape(shape), Fy.reshape(shape), Mz.reshape(shape)
+            Fx, Fy, Mz = fastsim(xi, eta, spin, a, b, N, G, mu, self.coeffs, n_x=self.FASTSIM_CELLS,
+                                 n_y=self.FASTSIM_CELLS, bound=self.law.split("-")[1])
         else:
             Fx, Fy, Mz = kalker_linear(xi, eta, spin, a, b, G, self.coeffs, coeffs)
             if self.law == "kalker-she":
@@ -58,43 +57,22 @@ class CreepModel:
         on = N > 0
         return np.where(on, Fx, 0.0), np.where(on, Fy, 0.0), np.where(on, Mz, 0.0)
 
+    FASTSIM_CELLS = 16          # FASTSIM's strips and cells per strip in the dynamic models
+
     def lateral_implicit(self, xi, spin, N, a, b, coeffs, eta0, mobility, newton_iterations=3,
                          bracket_iterations=12):
         """Creep forces with the lateral creepage implicit: Fη = law(η0 + m Fη) per contact.
 
         ``m`` [1/N] (``mobility``) is the lateral creepage that a unit creep force induces through the
-        rail's response within the step. Kalker/SHE: a compiled Newton solve per contact
-        (:func:`creep.lateral_creep_implicit`). FASTSIM: the root of g(F) = F − law(η0 + m F), which
-        increases with F and changes sign within |F| ≤ μN, by the Illinois variant of regula falsi
-        (Dowell & Jarratt, BIT 11 (1971) 168–174) on all contacts at once. Returns (Fξ, Fη, Ms, η).
+        rail's response within the step. A compiled solve per contact (:func:`creep.lateral_creep_implicit`):
+        Newton for Kalker/SHE, the bracketing Illinois iteration for FASTSIM (no derivative). Returns
+        (Fξ, Fη, Ms, η).
         """
-        if not self.law.startswith("fastsim"):
-            C11, C22, C23, C33 = coeffs
-            return lateral_creep_implicit(xi, spin, N, a, b, C11, C22, C23, C33, self.shear_modulus,
-                                          self.friction, self.law == "kalker-she", eta0, mobility,
-                                          newton_iterations, bracket_iterations)
-
-        def law(F):
-            return self.forces(xi, eta0 + mobility * F, spin, N, a, b, coeffs)[1]
-
-        bound = self.friction * N * (1 + 1e-9) + 1e-6
-        tol = 1e-7 * bound + 1e-6                          # N (≈ 2 mN at 60 kN)
-        lo, hi = -bound, bound
-        g_lo, g_hi = lo - law(lo), hi - law(hi)
-        for _ in range(bracket_iterations):
-            den = g_hi - g_lo
-            c = np.where(den != 0, hi - g_hi * (hi - lo) / np.where(den != 0, den, 1.0), 0.5 * (lo + hi))
-            g_c = c - law(c)
-            same = g_c * g_hi > 0                          # root lies between lo and c
-            g_lo = np.where(same, 0.5 * g_lo, g_hi)        # Illinois: halve the retained end's value
-            lo = np.where(same, lo, hi)
-            hi, g_hi = c, g_c
-            if np.all(np.abs(g_hi) <= tol):
-                break
-        Feta = np.where(N > 0, hi, 0.0)
-        eta = eta0 + mobility * Feta
-        Fxi, _, Ms = self.forces(xi, eta, spin, N, a, b, coeffs)
-        return Fxi, Feta, Ms, eta
+        C11, C22, C23, C33 = coeffs
+        fastsim_law = self.law.startswith("fastsim")
+        return lateral_creep_implicit(LAW_CODES[self.law], xi, spin, N, a, b, C11, C22, C23, C33, self.shear_modulus,
+                                      self.friction, self.FASTSIM_CELLS, eta0, mobility,
+                                      0 if fastsim_law else newton_iterations, bracket_iterations)
 
 
 @dataclass
