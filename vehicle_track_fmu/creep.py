@@ -100,13 +100,9 @@ def kalker_linear(xi, eta, spin, a, b, G, coeffs: KalkerCoefficients, values=Non
 
 
 def shen_hedrick_elkins(Fx, Fy, Mz, normal_force, friction):
-    """Saturate linear creep forces (Shen, Hedrick & Elkins, VSD 12 (1983)): scale by F'/F."""
-    F = np.hypot(Fx, Fy)
-    limit = friction * np.asarray(normal_force, float)
-    u = np.where(limit > 0, F / np.where(limit > 0, limit, 1.0), 0.0)
-    Fs = np.where(u < 3, limit * (u - u ** 2 / 3 + u ** 3 / 27), limit)
-    eps = np.where(F > 0, Fs / np.where(F > 0, F, 1.0), 1.0)
-    eps = np.where(limit > 0, eps, 0.0)
+    """Saturate linear creep forces (Shen, Hedrick & Elkins, VSD 12 (1983)): scale by F'/F (she_ratio)."""
+    Fx, Fy, Mz, N = float_arrays(Fx, Fy, Mz, normal_force)
+    eps = _she_scale(Fx.ravel(), Fy.ravel(), N.ravel(), friction).reshape(Fx.shape)
     return Fx * eps, Fy * eps, Mz * eps
 
 
@@ -128,6 +124,29 @@ def fastsim(xi, eta, spin, a, b, normal_force, G, friction, coeffs: KalkerCoeffi
 def she_ratio(u):
     """Shen–Hedrick–Elkins F'/F at u = F_linear / μN: 1 − u/3 + u²/27 below u = 3, 1/u above."""
     return 1.0 - u / 3.0 + u * u / 27.0 if u < 3.0 else 1.0 / u
+
+
+@kernel
+def _she_scale(Fx, Fy, normal_force, friction):
+    """F'/F per contact for the linear forces (Fx, Fy); 0 where μN ≤ 0."""
+    eps = np.empty(Fx.size)
+    for i in range(Fx.size):
+        limit = friction * normal_force[i]
+        eps[i] = she_ratio(math.hypot(Fx[i], Fy[i]) / limit) if limit > 0.0 else 0.0
+    return eps
+
+
+@kernel
+def creep_forces_contacts(law, xi, eta, spin, a, b, normal_force, C11, C22, C23, C33, G, friction, n_cells):
+    """(Fξ, Fη, Ms) of every contact by the creep law ``law`` (LAW_CODES); flat arrays; 0 where N ≤ 0."""
+    n = xi.size
+    Fx, Fy, Mz = np.zeros(n), np.zeros(n), np.zeros(n)
+    for i in range(n):
+        if normal_force[i] > 0.0:
+            r = creep_forces_contact(law, xi[i], eta[i], spin[i], a[i], b[i], normal_force[i], C11[i], C22[i], C23[i],
+                                     C33[i], G, friction, n_cells)
+            Fx[i], Fy[i], Mz[i] = r[0], r[1], r[2]
+    return Fx, Fy, Mz
 
 
 @kernel

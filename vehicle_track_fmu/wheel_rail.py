@@ -18,9 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compiled import kernel
-from .creep import (LAW_CODES, KalkerCoefficients, fastsim, kalker_linear, lateral_creep_implicit,
-                    shen_hedrick_elkins)
+from .compiled import float_arrays, kernel
+from .creep import LAW_CODES, KalkerCoefficients, creep_forces_contacts, lateral_creep_implicit
 
 N_WHEELS = 8
 WHEELSET_OF_WHEEL = np.repeat(np.arange(4), 2)
@@ -45,17 +44,14 @@ class CreepModel:
         self.coeffs = KalkerCoefficients(self.poisson)
 
     def forces(self, xi, eta, spin, N, a, b, coeffs):
-        """(Fξ, Fη, Ms) on the wheel for every contact, zero where N = 0."""
-        G, mu = self.shear_modulus, self.friction
-        if self.law.startswith("fastsim"):
-            Fx, Fy, Mz = fastsim(xi, eta, spin, a, b, N, G, mu, self.coeffs, n_x=self.FASTSIM_CELLS,
-                                 n_y=self.FASTSIM_CELLS, bound=self.law.split("-")[1])
-        else:
-            Fx, Fy, Mz = kalker_linear(xi, eta, spin, a, b, G, self.coeffs, coeffs)
-            if self.law == "kalker-she":
-                Fx, Fy, Mz = shen_hedrick_elkins(Fx, Fy, Mz, N, mu)
-        on = N > 0
-        return np.where(on, Fx, 0.0), np.where(on, Fy, 0.0), np.where(on, Mz, 0.0)
+        """(Fξ, Fη, Ms) on the wheel for every contact, zero where N = 0 (``coeffs``: Kalker's C11, C22,
+        C23, C33 of the contacts)."""
+        arrays = float_arrays(xi, eta, spin, a, b, N, *coeffs)
+        shape = arrays[0].shape
+        out = creep_forces_contacts(LAW_CODES[self.law], *(v.ravel() for v in arrays[:6]),
+                                    *(v.ravel() for v in arrays[6:]), self.shear_modulus, self.friction,
+                                    self.FASTSIM_CELLS)
+        return tuple(v.reshape(shape) for v in out)
 
     FASTSIM_CELLS = 16          # FASTSIM's strips and cells per strip in the dynamic models
 
