@@ -165,15 +165,11 @@ def run_report(out: Path) -> Path:
         a.legend(fontsize=7)
     ax[2].set_xlabel("time [s]")
     parts.append("<h2>Time histories</h2>" + _img(_png(fig), "wheel-rail forces and car body accelerations"))
-    from scipy.signal import welch
+    from .studies import psd
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
-    n = min(1024, t.size)
-    for k in ("ws1.L.Q", "ws1.L.Y"):
-        f, P = welch(res[pre + k] - np.mean(res[pre + k]), fs=1 / dt, nperseg=n)
-        ax[0].semilogy(f, P, lw=0.8, label=k)
-    for k in ("carbody.az", "carbody.ay"):
-        f, P = welch(res[pre + k] - np.mean(res[pre + k]), fs=1 / dt, nperseg=n)
-        ax[1].semilogy(f, P, lw=0.8, label=k)
+    for i, keys in enumerate((("ws1.L.Q", "ws1.L.Y"), ("carbody.az", "carbody.ay"))):
+        for k in keys:
+            ax[i].semilogy(*psd(res[pre + k], dt, segment=1024), lw=0.8, label=k)
     ax[0].set_ylabel("PSD [N²/Hz]")
     ax[1].set_ylabel("PSD [(m/s²)²/Hz]")
     ax[1].set_xlim(0, 30)

@@ -82,11 +82,11 @@ def signal_stats(x: np.ndarray) -> dict:
             "mean": float(np.mean(x))}
 
 
-def psd(x: np.ndarray, h: float = GRID_S):
-    """One-sided PSD (Welch, Hann, 0.512 s segments at 2 ms) of the dynamic part."""
+def psd(x: np.ndarray, h: float = GRID_S, segment: int = 256):
+    """One-sided PSD (Welch, Hann) of the dynamic part of x sampled every h [s]: (f [Hz], P [unit²/Hz]),
+    segments of ``segment`` samples (0.512 s at 2 ms by default), fewer if x is shorter."""
     from scipy.signal import welch
-    n = min(256, x.size)
-    return welch(x - np.mean(x), fs=1.0 / h, nperseg=n)
+    return welch(x - np.mean(x), fs=1.0 / h, nperseg=min(segment, x.size))
 
 
 def band_levels_db(f, P, bands) -> np.ndarray:
