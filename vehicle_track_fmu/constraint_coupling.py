@@ -391,7 +391,10 @@ def _contact_outputs(lam, nu_pred, rel, closed, P, delta, a_unit, b_unit):
                 out[7 + i, w, z] = nu_pred[c, i] + P * rel[c, CREEP[i]] * closed[c]
             scale = np.cbrt(max(N_c, 1.0))
             out[10, w, z], out[11, w, z] = a_unit[w, z] * scale, b_unit[w, z] * scale
-    out[4], out[5], out[6] = resolve_forces(out[0], out[1], out[2], out[3], delta)
+    fx, fy, fz = resolve_forces(out[0], out[1], out[2], out[3], delta)
+    for w in range(n_w):
+        for z in range(n_z):
+            out[4, w, z], out[5, w, z], out[6, w, z] = fx[w, z], fy[w, z], fz[w, z]
     return out
 
 
@@ -462,7 +465,8 @@ def _contact_response(lam, Jw, Jr, cp, G_cand, Gv, one_minus_af):
             du[w, p] = acc
     dq_wheel = np.empty((n_w, 5))
     for w in range(n_w):
-        dq_wheel[w] = dq[w // 2]
+        for p in range(5):
+            dq_wheel[w, p] = dq[w // 2, p]
     rel = _rows_times_motion(Jw, Jr, dq_wheel, du)
     for c in range(n_w * n_z):
         for d in range(4):
@@ -494,16 +498,28 @@ def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_
     rel = e.copy()
     passes = 0
     for passes in range(1, max_passes + 2 * n_c + 1):
-        k = np.nonzero(active)[0]
-        lam[:, :] = 0.0
+        m = 0
+        for c in range(n_c):
+            m += active[c]
+        k = np.empty(m, np.int64)                   # the closed contacts
+        m = 0
+        for c in range(n_c):
+            if active[c]:
+                k[m] = c
+                m += 1
+            for d in range(4):
+                lam[c, d] = 0.0
         if k.size > 0:
             S = _interface_compliance(k, Jw, Jr, cp, G_cand, Gv, one_minus_af)
             A, rhs = _interface_system(k, S, D, P, e, g_n, F_pred)
-            x = np.linalg.solve(A, rhs)             # raises LinAlgError if singular
+            x = _gauss_solve(A, rhs)                # raises LinAlgError if singular
             for i in range(k.size):
                 for d in range(4):
                     lam[k[i], d] = x[4 * i + d]
-        rel = e + _contact_response(lam, Jw, Jr, cp, G_cand, Gv, one_minus_af)
+        rel = _contact_response(lam, Jw, Jr, cp, G_cand, Gv, one_minus_af)
+        for c in range(n_c):
+            for d in range(4):
+                rel[c, d] += e[c, d]
         first = -1
         for c in range(n_c):
             if active[c]:
@@ -520,6 +536,38 @@ def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_
             fallback = True
         active[first] = not active[first]
     return lam, rel, active, passes, fallback
+
+
+@kernel
+def _gauss_solve(A, b):
+    """x with A x = b (n ≤ 64): Gaussian elimination with partial pivoting, as LAPACK's dgesv for a small
+    system (written out: numba's np.linalg.solve takes ~10 s to compile); A and b are overwritten."""
+    n = b.size
+    for col in range(n):
+        piv = col
+        for r in range(col + 1, n):
+            if abs(A[r, col]) > abs(A[piv, col]):
+                piv = r
+        if A[piv, col] == 0.0:
+            raise np.linalg.LinAlgError("the contact interface system is singular")
+        if piv != col:
+            for c in range(col, n):
+                A[col, c], A[piv, c] = A[piv, c], A[col, c]
+            b[col], b[piv] = b[piv], b[col]
+        inv = 1.0 / A[col, col]
+        for r in range(col + 1, n):
+            f = A[r, col] * inv
+            if f != 0.0:
+                for c in range(col + 1, n):
+                    A[r, c] -= f * A[col, c]
+                b[r] -= f * b[col]
+    x = np.empty(n)
+    for r in range(n - 1, -1, -1):
+        acc = b[r]
+        for c in range(r + 1, n):
+            acc -= A[r, c] * x[c]
+        x[r] = acc / A[r, r]
+    return x
 
 
 @kernel
