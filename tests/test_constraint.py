@@ -227,3 +227,19 @@ def test_a_wheelset_pushed_across_the_rail_stops_the_model():
     m.q[dof("ws3", "y")] = 0.03                        # 30 mm: beyond the flange
     with pytest.raises(Derailment, match="ws3"):
         m.step()
+
+
+def test_interface_solve_matches_lapack_and_rejects_a_singular_system():
+    """The written-out Gaussian elimination of the contact interface system: LAPACK's answer on a
+    non-symmetric system that needs pivoting, and LinAlgError (not garbage) on a singular one."""
+    from vehicle_track_fmu.constraint_coupling import _gauss_solve
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((32, 32))
+    A[0, 0] = 0.0                                    # the first pivot must come from another row
+    b = rng.standard_normal(32)
+    x = _gauss_solve(A.copy(), b.copy())
+    assert np.allclose(x, np.linalg.solve(A, b), rtol=1e-10, atol=1e-12)
+    S = A.copy()
+    S[5] = 2.0 * S[3]
+    with pytest.raises(np.linalg.LinAlgError):
+        _gauss_solve(S, b.copy())
