@@ -32,7 +32,13 @@ def kernel(fn):
 
 def float_arrays(*arrays, shape=None) -> list:
     """The arrays as C-contiguous float64 arrays of one shape — ``shape``, or else their broadcast
-    shape — as the kernels take them; no copy where they already are."""
-    out = [np.ascontiguousarray(v, dtype=float) for v in arrays]
-    target = shape if shape is not None else np.broadcast_shapes(*(v.shape for v in out))
-    return [v if v.shape == tuple(target) else np.ascontiguousarray(np.broadcast_to(v, target)) for v in out]
+    shape — as the kernels take them; no copy where they already are (the common case is checked first:
+    this runs several times a step)."""
+    out = [v if type(v) is np.ndarray and v.dtype == np.float64 and v.flags.c_contiguous
+           else np.ascontiguousarray(v, dtype=float) for v in arrays]
+    target = out[0].shape if shape is None else tuple(shape)
+    if all(v.shape == target for v in out):
+        return out
+    if shape is None:
+        target = np.broadcast_shapes(*(v.shape for v in out))
+    return [v if v.shape == target else np.ascontiguousarray(np.broadcast_to(v, target)) for v in out]
