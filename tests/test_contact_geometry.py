@@ -98,3 +98,17 @@ def test_conical_profile_geometry():
     p, _ = t.lookup(np.array([0.002, -0.002]))
     # a cone: rolling radius changes by conicity × shift
     assert (p.radius[1, 0] - p.radius[0, 0]) == pytest.approx(0.004 / 40, rel=0.05)
+
+
+def test_separable_perturbation_equals_the_explicit_grid(geometry):
+    """uniform + amplitude · shape, evaluated inside the search, gives the contacts of the same
+    perturbation written out per wheel on the rail grid."""
+    s = geometry.rail_grid()
+    shape = np.exp(-(s - 7e-3) ** 2 / (2 * 8e-3 ** 2))
+    de = np.array([-4e-3, 0.0, 3e-3, 6e-3])
+    uniform, amplitude = np.array([1e-4, -2e-4, 0.0, 3e-4]), np.array([2e-3, -1e-3, 5e-4, 0.0])
+    a = geometry.search(de, rail_perturbation=shape, uniform=uniform, amplitude=amplitude)
+    b = geometry.search(de, rail_perturbation=uniform[:, None] + amplitude[:, None] * shape[None, :])
+    for f in ("gap", "e_wheel", "s_rail", "delta", "radius"):
+        assert np.allclose(getattr(a, f), getattr(b, f), rtol=0, atol=1e-12), f
+    assert np.ptp(a.s_rail[:, 0]) > 1e-3                              # the wheels sit at different points

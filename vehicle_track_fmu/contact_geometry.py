@@ -104,20 +104,29 @@ class ContactGeometry:
         """Lateral coordinates s of the rail grid (rail-profile frame) for perturbations r(x, s), m."""
         return self.er0 - self.rail_shift + self.step * np.arange(self.n_rail)
 
-    def search(self, de, phi=None, psi=None, rail_perturbation=None) -> ContactPoints:
+    def search(self, de, phi=None, psi=None, rail_perturbation=None, uniform=None, amplitude=None) -> ContactPoints:
         """Contact points for n wheels.
 
         de: (n,) lateral displacement of the wheel relative to the rail, + towards the track centre, m.
         phi, psi: (n,) roll and yaw in the side frame, rad. rail_perturbation: (n, n_rail) or (n_rail,)
-        upward displacement of the rail surface on :meth:`rail_grid`, m (a 3-D irregularity).
+        upward displacement of the rail surface on :meth:`rail_grid`, m (a 3-D irregularity). With
+        ``uniform`` and ``amplitude`` (n,) the perturbation under wheel a is uniform[a] + amplitude[a] ·
+        rail_perturbation (a shape across the head, (n_rail,)), evaluated inside the search.
         """
         de = np.atleast_1d(np.asarray(de, float))
         n = de.size
         phi, psi = float_arrays(0.0 if phi is None else phi, 0.0 if psi is None else psi, shape=(n,))
         perturbed = rail_perturbation is not None
-        rp = float_arrays(rail_perturbation, shape=(n, self.n_rail))[0] if perturbed else np.zeros((1, 1))
-        gap, e_tape, sin_theta = _wheel_rail_gaps(de, phi, psi, rp, perturbed, self.ew, self.zw, self.dzw, self.R0,
-                                                  self.b0, self.er0, self.step, self.zr, self.gap_ref)
+        if not perturbed:
+            rp = np.zeros((1, 1))
+        elif amplitude is None:
+            rp = float_arrays(rail_perturbation, shape=(n, self.n_rail))[0]
+        else:
+            rp = float_arrays(rail_perturbation, shape=(self.n_rail,))[0].reshape(1, self.n_rail)
+        base, amp = float_arrays(0.0 if uniform is None else uniform, 1.0 if amplitude is None else amplitude,
+                                 shape=(n,))
+        gap, e_tape, sin_theta = _wheel_rail_gaps(de, phi, psi, rp, base, amp, perturbed, self.ew, self.zw, self.dzw,
+                                                  self.R0, self.b0, self.er0, self.step, self.zr, self.gap_ref)
         return self._minima(gap, e_tape, sin_theta, perturbed)
 
     def _minima(self, gap, e_tape, sin_theta, perturbed) -> ContactPoints:
@@ -185,19 +194,22 @@ def _interpolate_table(stack, de0, step, de):
 
 
 @kernel
-def _wheel_rail_gaps(de, phi, psi, rail_perturbation, perturbed, ew, zw, dzw, R0, b0, er0, step, zr, gap_ref):
+def _wheel_rail_gaps(de, phi, psi, rail_perturbation, uniform, amplitude, perturbed, ew, zw, dzw, R0, b0, er0, step,
+                     zr, gap_ref):
     """Vertical gap between every wheel-profile point and the rail below it, for n wheels (n, m).
 
     Wheel point j (lateral ew, height zw, slope dzw; radius R0 + zw) of a wheel shifted by de, rolled by
     φ and yawed by ψ: in yaw the point of the wheel's circle nearest the rail lies on the trace line,
     at the angle θ = −atan(dzw sin ψ) ahead of the axle, which moves it laterally by sin ψ R sin θ and
     raises it by R (1 − cos θ); roll lowers it by (b0 − ew) φ. The rail surface is the profile zr (up +,
-    grid er0 + k step) less the perturbation (n, n_rail) when ``perturbed``. Points beyond the rail
+    grid er0 + k step) less, when ``perturbed``, the perturbation uniform[a] + amplitude[a] · p(s) with p
+    the row a of rail_perturbation, or its only row (shape across the head). Points beyond the rail
     get OFF_RAIL_GAP. Returns (gap, e_tape, sin θ), e_tape the lateral position in the tape frame.
     """
     n, m, n_rail = de.size, ew.size, zr.size
     gap, e_tape, sin_theta = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
     for a in range(n):
+        row = a if rail_perturbation.shape[0] == n else 0
         sp = math.sin(psi[a])
         for j in range(m):
             radius = R0 + zw[j]
@@ -214,7 +226,8 @@ def _wheel_rail_gaps(de, phi, psi, rail_perturbation, perturbed, ew, zw, dzw, R0
                 w = min(max(u - i, 0.0), 1.0)
                 depth_r = zr[i] * (1.0 - w) + zr[i + 1] * w
                 if perturbed:
-                    depth_r -= rail_perturbation[a, i] * (1.0 - w) + rail_perturbation[a, i + 1] * w
+                    depth_r -= uniform[a] + amplitude[a] * (rail_perturbation[row, i] * (1.0 - w)
+                                                            + rail_perturbation[row, i + 1] * w)
                 g = depth_r - depth_w - gap_ref
             gap[a, j], e_tape[a, j], sin_theta[a, j] = g, et, st
     return gap, e_tape, sin_theta

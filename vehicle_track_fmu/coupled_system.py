@@ -259,8 +259,8 @@ class VehicleTrackSystem:
                              "rail — derailment; the model cannot continue")
         if self.is_3d:
             # the head moves as a whole with the uniform part r − c, and deforms with c w(s)
-            pert = (irr["r"] - irr["c"])[:, None] + irr["c"][:, None] * self.cross_w_grid[None, :]
-            geo = self.geometry.search(de, phi_loc, SIGMA * kin.yaw, pert)
+            geo = self.geometry.search(de, phi_loc, SIGMA * kin.yaw, self.cross_w_grid, uniform=irr["r"] - irr["c"],
+                                       amplitude=irr["c"])
             const = self.contact_constants(geo)
         else:
             geo, const = self.table.lookup(de_table)
