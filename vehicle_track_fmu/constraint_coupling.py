@@ -48,7 +48,7 @@ from .compiled import kernel
 from .config import Scenario
 from .coupled_system import ModelBreakdown, VehicleTrackSystem
 from .creep import she_ratio
-from .track import GeneralizedAlphaTrack, generalized_alpha_matrices
+from .track import GeneralizedAlphaTrack, _newmark_rates, generalized_alpha_matrices
 from .vehicle import N_DOF
 from .wheel_rail import N_WHEELS, SIGMA, V_MIN, ContactForces, rail_point_row, resolve_forces
 
@@ -72,7 +72,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         rho_inf = self.RHO_INF if rho_inf is None else rho_inf
         self.track_stepper = GeneralizedAlphaTrack(self.track, dt, rho_inf)
         ga = self.track_stepper
-        self.af, self.gamma, self.beta, self.c0 = ga.af, ga.gamma, ga.beta, ga.c0
+        self.af, self.gamma, self.beta = ga.af, ga.gamma, ga.beta
         # vehicle: the same generalized-α on its constant (dense, 35 × 35) matrices
         Mv = np.diag(self.vehicle.M)
         Keff, Ru, Rv, Ra = generalized_alpha_matrices(Mv, self.vehicle.C, self.vehicle.K, dt, rho_inf)
@@ -183,14 +183,14 @@ class ConstraintCoupledModel(VehicleTrackSystem):
     def step(self):
         dt, ga, prof = self.dt, self.track_stepper, self.profile
         t0 = time.perf_counter() if prof else 0.0
-        af, gam, beta, c0 = self.af, self.gamma, self.beta, self.c0
+        af, gam, beta = self.af, self.gamma, self.beta
         self.n_steps += 1
         self.t = self.n_steps * dt
         self.x_c = self.x_c0 + self.V * self.t
         self.shift_window_if_needed([self.u, self.v, self.acc, ga.f_prev])
         # Newmark's known parts, the prediction with a_{n+1} = a_n (where the contacts are linearised)
         # and the vehicle's free motion at t_{n+1}: every load known except the contact forces at t_{n+1}
-        q_hat, qd_tilde, q_pred, qd_pred, q_star, F_known = _vehicle_free_motion(
+        q_pred, qd_pred, q_star, F_known = _vehicle_free_motion(
             self.q, self.qd, self.qdd, self.Kv_inv, self.R_vehicle, self.F0, self.act_map, self.inputs.actuator,
             self.Fv_prev, af, dt, beta, gam)
         interp = self.rail_interpolation()
@@ -223,8 +223,9 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         # apply the contact forces: track by a second solve, vehicle through its K_eff⁻¹ columns
         u1 = u_star + (1 - af) * ga.solve(load)
         t3 = time.perf_counter() if prof else 0.0
-        self.q, self.qd, self.qdd, self.Fv_prev = _vehicle_update(q_star, self.Kv_ws, gen_ws, q_hat, qd_tilde, F_known,
-                                                                  self.ws_dofs, 1 - af, c0, gam, dt)
+        q1, self.Fv_prev = _vehicle_update(q_star, self.Kv_ws, gen_ws, F_known, self.ws_dofs, 1 - af)
+        qd1, qdd1 = _newmark_rates(self.q, self.qd, self.qdd, q1, dt, beta, gam)
+        self.q, self.qd, self.qdd = q1, qd1, qdd1
         self.u, self.v, self.acc = u1, *ga.finish(self.u, self.v, self.acc, u1, load)
         # outputs: forces, creepages at t_{n+1} (the linearisation's), contact ellipses at the new N
         self.lam = lam8
@@ -298,18 +299,19 @@ def _interface_rows(radius, arm, x_lead, delta, Nw, Nv, Nphi, dy, head_height):
 
 @kernel
 def _vehicle_free_motion(q, qd, qdd, Kv_inv, R, F0, act_map, actuator, F_prev, af, dt, beta, gamma):
-    """Generalized-α for the vehicle (35 DOF): Newmark's known parts q̂ = q + Δt q̇ + Δt²(1/2 − β) q̈ and
-    q̇̃ = q̇ + Δt (1 − γ) q̈, the prediction with q̈_{n+1} = q̈_n, the known loads F_known = F0 minus the
-    actuator forces (act_map (4, 35)), and the free motion q* = K_eff⁻¹ (R [q; q̇; q̈] + (1 − αf) F_known
-    + αf F_n) (R = [Ru Rv Ra] (35, 105)) that the contact forces at t_{n+1} then correct."""
+    """Generalized-α for the vehicle (35 DOF): the prediction with q̈_{n+1} = q̈_n (Newmark's known parts
+    q̂ = q + Δt q̇ + Δt²(1/2 − β) q̈, q̇̃ = q̇ + Δt (1 − γ) q̈ plus β Δt² q̈, γ Δt q̈), the known loads
+    F_known = F0 minus the actuator forces (act_map (4, 35)), and the free motion q* = K_eff⁻¹ (R [q; q̇; q̈]
+    + (1 − αf) F_known + αf F_n) (R = [Ru Rv Ra] (35, 105)) that the contact forces at t_{n+1} then
+    correct."""
     n = q.size
-    q_hat, qd_tilde, q_pred, qd_pred = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    q_pred, qd_pred = np.empty(n), np.empty(n)
     F_known, rhs, q_star = np.empty(n), np.empty(n), np.empty(n)
     for i in range(n):
-        q_hat[i] = q[i] + dt * qd[i] + dt * dt * (0.5 - beta) * qdd[i]
-        qd_tilde[i] = qd[i] + dt * (1 - gamma) * qdd[i]
-        q_pred[i] = q_hat[i] + beta * dt * dt * qdd[i]
-        qd_pred[i] = qd_tilde[i] + gamma * dt * qdd[i]
+        q_hat = q[i] + dt * qd[i] + dt * dt * (0.5 - beta) * qdd[i]
+        qd_tilde = qd[i] + dt * (1 - gamma) * qdd[i]
+        q_pred[i] = q_hat + beta * dt * dt * qdd[i]
+        qd_pred[i] = qd_tilde + gamma * dt * qdd[i]
         f = F0[i]
         for a in range(actuator.size):
             f -= act_map[a, i] * actuator[a]
@@ -323,26 +325,24 @@ def _vehicle_free_motion(q, qd, qdd, Kv_inv, R, F0, act_map, actuator, F_prev, a
         for j in range(n):
             acc += Kv_inv[i, j] * rhs[j]
         q_star[i] = acc
-    return q_hat, qd_tilde, q_pred, qd_pred, q_star, F_known
+    return q_pred, qd_pred, q_star, F_known
 
 
 @kernel
-def _vehicle_update(q_star, Kv_ws, gen_ws, q_hat, qd_tilde, F_known, ws_dofs, one_minus_af, c0, gamma, dt):
-    """The vehicle at t_{n+1}: q = q* + (1 − αf) K_eff⁻¹ (contact loads gen_ws on the wheelset DOFs, through
-    the columns Kv_ws (35, 20)), q̈ = c0 (q − q̂), q̇ = q̇̃ + γ Δt q̈; and the loads at t_{n+1}, F_known + the
-    contact loads."""
+def _vehicle_update(q_star, Kv_ws, gen_ws, F_known, ws_dofs, one_minus_af):
+    """The vehicle's displacements at t_{n+1}, q = q* + (1 − αf) K_eff⁻¹ (contact loads gen_ws on the
+    wheelset DOFs, through the columns Kv_ws (35, 20)), and its loads at t_{n+1}, F_known + the contact
+    loads."""
     n = q_star.size
-    q1, qd1, qdd1, F1 = np.empty(n), np.empty(n), np.empty(n), F_known.copy()
+    q1, F1 = np.empty(n), F_known.copy()
     for i in range(n):
         acc = 0.0
         for j in range(gen_ws.size):
             acc += Kv_ws[i, j] * gen_ws[j]
         q1[i] = q_star[i] + one_minus_af * acc
-        qdd1[i] = c0 * (q1[i] - q_hat[i])
-        qd1[i] = qd_tilde[i] + gamma * dt * qdd1[i]
     for j in range(gen_ws.size):
         F1[ws_dofs[j]] += gen_ws[j]
-    return q1, qd1, qdd1, F1
+    return q1, F1
 
 
 @kernel
