@@ -113,9 +113,10 @@ def fastsim(xi, eta, spin, a, b, normal_force, G, friction, coeffs: KalkerCoeffi
     if bound not in ("parabolic", "elliptic"):
         raise ValueError(f"FASTSIM traction bound must be 'parabolic' or 'elliptic', got {bound!r}")
     xi, eta, spin, a, b, N = float_arrays(*(np.atleast_1d(v) for v in (xi, eta, spin, a, b, normal_force)))
-    C11, C22, C23, _ = coeffs(a, b)
-    out = _fastsim_contacts(xi.ravel(), eta.ravel(), spin.ravel(), a.ravel(), b.ravel(), N.ravel(), C11.ravel(),
-                            C22.ravel(), C23.ravel(), G, friction, n_x, n_y, bound == "elliptic")
+    C = coeffs(a, b)
+    law = LAW_FASTSIM_ELLIPTIC if bound == "elliptic" else LAW_FASTSIM_PARABOLIC
+    out = creep_forces_contacts(law, *(v.ravel() for v in (xi, eta, spin, a, b, N)), *(c.ravel() for c in C), G,
+                                friction, n_x, n_y)
     return tuple(v.reshape(a.shape) for v in out)
 
 
@@ -137,14 +138,14 @@ def _she_scale(Fx, Fy, normal_force, friction):
 
 
 @kernel
-def creep_forces_contacts(law, xi, eta, spin, a, b, normal_force, C11, C22, C23, C33, G, friction, n_cells):
+def creep_forces_contacts(law, xi, eta, spin, a, b, normal_force, C11, C22, C23, C33, G, friction, n_x, n_y):
     """(Fξ, Fη, Ms) of every contact by the creep law ``law`` (LAW_CODES); flat arrays; 0 where N ≤ 0."""
     n = xi.size
     Fx, Fy, Mz = np.zeros(n), np.zeros(n), np.zeros(n)
     for i in range(n):
         if normal_force[i] > 0.0:
             r = creep_forces_contact(law, xi[i], eta[i], spin[i], a[i], b[i], normal_force[i], C11[i], C22[i], C23[i],
-                                     C33[i], G, friction, n_cells)
+                                     C33[i], G, friction, n_x, n_y)
             Fx[i], Fy[i], Mz[i] = r[0], r[1], r[2]
     return Fx, Fy, Mz
 
@@ -217,16 +218,6 @@ def fastsim_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, G, frictio
     return Fx, Fy, Mz
 
 
-@kernel
-def _fastsim_contacts(xi, eta, spin, a, b, normal_force, C11, C22, C23, G, friction, n_x, n_y, elliptic):
-    n = xi.size
-    Fx, Fy, Mz = np.empty(n), np.empty(n), np.empty(n)
-    for i in range(n):
-        Fx[i], Fy[i], Mz[i] = fastsim_contact(xi[i], eta[i], spin[i], a[i], b[i], normal_force[i], C11[i], C22[i],
-                                              C23[i], G, friction, n_x, n_y, elliptic)
-    return Fx, Fy, Mz
-
-
 # creep laws of the per-contact solves
 LAW_KALKER, LAW_KALKER_SHE, LAW_FASTSIM_PARABOLIC, LAW_FASTSIM_ELLIPTIC = range(4)
 LAW_CODES = {"kalker-linear": LAW_KALKER, "kalker-she": LAW_KALKER_SHE, "fastsim-parabolic": LAW_FASTSIM_PARABOLIC,
@@ -234,14 +225,14 @@ LAW_CODES = {"kalker-linear": LAW_KALKER, "kalker-she": LAW_KALKER_SHE, "fastsim
 
 
 @kernel
-def creep_forces_contact(law, xi, eta, spin, a, b, normal_force, C11, C22, C23, C33, G, friction, n_cells):
-    """(Fξ, Fη, Ms, kη) of one contact by the creep law ``law`` (LAW_CODES); kη = −∂Fη/∂η of Kalker's
-    law (with SHE's tangent); for FASTSIM only its linear limit (the implicit solve brackets FASTSIM's
-    root instead of using Newton)."""
+def creep_forces_contact(law, xi, eta, spin, a, b, normal_force, C11, C22, C23, C33, G, friction, n_x, n_y):
+    """(Fξ, Fη, Ms, kη) of one contact by the creep law ``law`` (LAW_CODES), FASTSIM on n_y strips of n_x
+    cells; kη = −∂Fη/∂η of Kalker's law (with SHE's tangent); for FASTSIM only its linear limit (the
+    implicit solve brackets FASTSIM's root instead of using Newton)."""
     if law == LAW_KALKER or law == LAW_KALKER_SHE:
         return kalker_she_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, C33, G, friction,
                                   law == LAW_KALKER_SHE)
-    Fx, Fy, Mz = fastsim_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, G, friction, n_cells, n_cells,
+    Fx, Fy, Mz = fastsim_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, G, friction, n_x, n_y,
                                  law == LAW_FASTSIM_ELLIPTIC)
     return Fx, Fy, Mz, G * a * b * C22
 
@@ -269,7 +260,7 @@ def lateral_creep_implicit(law, xi, spin, normal_force, a, b, C11, C22, C23, C33
         x, s, e0, m = xi[i], spin[i], eta0[i], mobility[i]
 
         def lateral(e):                        # (Fη, kη) at creepage e
-            r = creep_forces_contact(law, x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells)
+            r = creep_forces_contact(law, x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells, n_cells)
             return r[1], r[3]
 
         bound = friction * N * (1.0 + 1e-9) + 1e-6
@@ -301,6 +292,6 @@ def lateral_creep_implicit(law, xi, spin, normal_force, a, b, C11, C22, C23, C33
                 if abs(g_hi) <= tol:
                     break
         e = e0 + m * F
-        r = creep_forces_contact(law, x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells)
+        r = creep_forces_contact(law, x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells, n_cells)
         Fxi[i], Feta[i], Ms[i], eta[i] = r[0], F, r[2], e
     return Fxi, Feta, Ms, eta

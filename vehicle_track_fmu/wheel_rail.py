@@ -50,7 +50,7 @@ class CreepModel:
         shape = arrays[0].shape
         out = creep_forces_contacts(LAW_CODES[self.law], *(v.ravel() for v in arrays[:6]),
                                     *(v.ravel() for v in arrays[6:]), self.shear_modulus, self.friction,
-                                    self.FASTSIM_CELLS)
+                                    self.FASTSIM_CELLS, self.FASTSIM_CELLS)
         return tuple(v.reshape(shape) for v in out)
 
     FASTSIM_CELLS = 16          # FASTSIM's strips and cells per strip in the dynamic models
