@@ -169,7 +169,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         nu, F, D = _secant_creep(xi, eta, spin, a, b, N_lag, c.C11, c.C22, c.C23, c.C33,
                                  self.creep.shear_modulus, self.creep.friction, law == "kalker-she")
         if not law.startswith("fastsim"):
-            return nu, F, D, a, b
+            return nu, F, D
         Fx, Fy, Mz = self.creep.forces(xi, eta, spin, N_lag, a, b, geo.const_tuple)     # FASTSIM
         F_lin = F
         F = np.empty((N_WHEELS, 2, 3))
@@ -177,7 +177,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         F = F.reshape(N_CONTACTS, 3)
         lin = np.hypot(F_lin[:, 0], F_lin[:, 1])
         ratio = np.where(lin > 1e-9, np.hypot(F[:, 0], F[:, 1]) / np.where(lin > 1e-9, lin, 1.0), 1.0)
-        return nu, F, D * np.minimum(ratio, 1.0)[:, None, None], a, b
+        return nu, F, D * np.minimum(ratio, 1.0)[:, None, None]
 
     # ---- one step -------------------------------------------------------------------------
     def step(self):
@@ -199,7 +199,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         kin = self.wheel_kinematics(q_pred, qd_pred, self.z_static, u_pred, v_pred, interp)
         irr = self.irregularity_at_wheels()
         geo, gap, arm_signed, dy = self.contact_geometry(kin, irr)
-        nu_pred, F_pred, D, _, _ = self._creep_at_prediction(kin, geo, self.lam[:, :, N], arm_signed, irr, dy)
+        nu_pred, F_pred, D = self._creep_at_prediction(kin, geo, self.lam[:, :, N], arm_signed, irr, dy)
         t1 = time.perf_counter() if prof else 0.0
         u_star = ga.solve(ga.rhs(self.u, self.v, self.acc))            # the track's free motion
         t2 = time.perf_counter() if prof else 0.0
@@ -572,7 +572,7 @@ def _gauss_solve(A, b):
 
 @kernel
 def _interface_system(k, compliance, D, P, e, g_n, F_pred):
-    """(L S + E_c) λ = F̃ − L e (see _solve_contacts), S the compliance: matrix (4m, 4m) and right-hand
+    """(L S + E_c) λ = F̃ − L e (see _active_set), S the compliance: matrix (4m, 4m) and right-hand
     side (4m,)."""
     m = k.size
     A = np.zeros((4 * m, 4 * m))
