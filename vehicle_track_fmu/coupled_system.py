@@ -45,7 +45,11 @@ class ExternalInputs:
     irr_y_rate: np.ndarray = field(default_factory=lambda: np.zeros(N_WHEELS))  # m/s
     actuator: np.ndarray = field(default_factory=lambda: np.zeros(4))         # N: b1.L, b1.R, b2.L, b2.R
     t_ref: float = 0.0     # s, time at which irr_z, irr_y were sampled; extrapolated with their rates
-    zero_irregularity: bool = True     # irr_z, irr_y and their rates are all zero
+    zero_irregularity: bool = field(init=False)    # irr_z, irr_y and their rates are all zero
+
+    def __post_init__(self):
+        self.zero_irregularity = not (self.irr_z.any() or self.irr_y.any() or self.irr_z_rate.any()
+                                      or self.irr_y_rate.any())
 
 
 def scenario_irregularity(scenario: Scenario) -> RailIrregularity:

@@ -86,8 +86,7 @@ class Simulator:
         n = len(WHEEL_NAMES)
         self.model.inputs = ExternalInputs(irr_z=self._inputs[:n].copy(), irr_y=self._inputs[n:2 * n].copy(),
                                            irr_z_rate=rate[:n], irr_y_rate=rate[n:2 * n],
-                                           actuator=self._inputs[2 * n:].copy(), t_ref=t_k,
-                                           zero_irregularity=not (self._inputs[:2 * n].any() or rate[:2 * n].any()))
+                                           actuator=self._inputs[2 * n:].copy(), t_ref=t_k)
 
     def advance_to(self, t: float, inputs: Mapping[str, float] | None = None) -> None:
         """Advance to the last internal grid point at or before t [s], inputs held over the interval."""
