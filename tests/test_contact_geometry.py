@@ -112,3 +112,20 @@ def test_separable_perturbation_equals_the_explicit_grid(geometry):
     for f in ("gap", "e_wheel", "s_rail", "delta", "radius"):
         assert np.allclose(getattr(a, f), getattr(b, f), rtol=0, atol=1e-12), f
     assert np.ptp(a.s_rail[:, 0]) > 1e-3                              # the wheels sit at different points
+
+
+def test_rolled_table_follows_the_search_across_a_contact_point_jump(geometry, table):
+    """The table's roll axis: read at de − R0 φ it gives the search of the rolled wheel, also where the
+    tread contact jumps across the head; the unrolled table rolled afterwards (gap + arm φ) does not."""
+    e = table.fields["e_wheel"][:, 0]
+    jumps = np.nonzero(np.abs(np.diff(e)) > 3e-3)[0]
+    assert jumps.size > 0                                          # S1002 / UIC60 has them
+    phi = 5e-3
+    i = jumps[np.argmin(np.abs(table.de[jumps]))]                  # the jump nearest the centre
+    de = np.linspace(table.de[i] - 3 * table.step, table.de[i] + 4 * table.step, 141) + geometry.R0 * phi
+    rolled = geometry.search(de, np.full(de.size, phi))
+    tab, _ = table.lookup(de - geometry.R0 * phi, np.full(de.size, phi))
+    unrolled, _ = table.lookup(de - geometry.R0 * phi)
+    old = unrolled.gap[:, 0] + unrolled.arm[:, 0] * phi
+    assert np.abs(tab.gap[:, 0] - rolled.gap[:, 0]).max() < 3e-7        # measured 6e-8
+    assert np.abs(old - rolled.gap[:, 0]).max() > 1e-5                   # measured 5.2e-5 (Δarm φ)

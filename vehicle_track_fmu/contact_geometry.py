@@ -138,39 +138,58 @@ class ContactGeometry:
 
 
 class ContactTable:
-    """Contact points tabulated over the lateral displacement ``de`` (no roll, yaw or perturbation).
+    """Contact points tabulated over the lateral displacement ``de`` and the wheel's roll (no yaw or
+    perturbation).
 
-    The accelerator for 2-D irregularities (PHYSICS.md §3). Roll enters afterwards through the gap as a
-    rigid rotation about the wheelset centre (``gap += arm * phi``); the lateral shift from roll
-    (``R0 phi``, < 1 mm) is added to ``de`` by the caller. Optionally the load-independent Hertz and
+    The accelerator for 2-D irregularities (PHYSICS.md §3). The roll axis holds the search of a wheel
+    rolled by φ about its wheelset centre, as :meth:`ContactGeometry.search` treats it, except the
+    lateral shift ``R0 φ`` of the rolled wheel, which the caller applies by reading the table at
+    ``de − R0 φ``. Where the contact point jumps across the head, roll moves the jump and the gap — the
+    minimum over the profile — stays continuous; rolling an unrolled table's contact afterwards
+    (``gap + arm φ``) jumps there by Δarm · φ (Δarm ≈ 10 mm: 10 µm per mrad), which a rigid contact
+    turns into a force spike.
+    Beyond the roll range the gap is extended by ``arm Δφ``. Optionally the load-independent Hertz and
     Kalker constants of every entry are tabulated too (``constants``), so a time step needs one lookup.
     """
 
-    def __init__(self, geometry: ContactGeometry, de_max: float = 0.025, step: float = 5e-5, constants=None):
+    def __init__(self, geometry: ContactGeometry, de_max: float = 0.025, step: float = 5e-5,
+                 roll_max: float = 0.02, roll_step: float = 1e-3, constants=None):
         self.geometry = geometry
         self.de0, self.step = -de_max, step
         self.de = np.arange(-de_max, de_max + step / 2, step)
-        pts = geometry.search(self.de)
+        m = int(round(roll_max / roll_step))
+        if m < 1:
+            raise ValueError(f"contact table: roll range ±{roll_max} rad holds no step of {roll_step} rad")
+        self.roll = roll_step * np.arange(-m, m + 1)                  # holds θ = 0 exactly
+        self.roll0, self.roll_step = float(self.roll[0]), roll_step
         self.names = tuple(ContactPoints.__dataclass_fields__)
-        self.fields = {k: getattr(pts, k) for k in self.names}
         self.n_geo = len(self.names)
-        arrays = [self.fields[k] for k in self.names]
-        if constants is not None:
-            cc = constants(pts)
-            arrays += [getattr(cc, k) for k in ContactConstants.__dataclass_fields__]
         self.has_constants = constants is not None
-        self.stack = np.stack(arrays, axis=1)                # (n_de, field, zone)
+        rows = []
+        for theta in self.roll:                   # one search per roll: (de × wheel points) arrays stay small
+            pts = geometry.search(self.de + geometry.R0 * theta, np.full(self.de.size, theta))
+            arrays = [getattr(pts, k) for k in self.names]
+            if constants is not None:
+                cc = constants(pts)
+                arrays += [getattr(cc, k) for k in ContactConstants.__dataclass_fields__]
+            rows.append(np.stack(arrays, axis=1))                    # (n_de, field, zone)
+        self.stack = np.ascontiguousarray(np.stack(rows))            # (n_roll, n_de, field, zone)
+        self.fields = {k: self.stack[m, :, j] for j, k in enumerate(self.names)}   # at zero roll
         self.n = self.de.size
 
-    def lookup(self, de: np.ndarray):
-        """ContactPoints (and ContactConstants, or None) at the displacements de (n,)."""
-        v = _interpolate_table(self.stack, self.de0, self.step, np.asarray(de, float).ravel())
+    def lookup(self, de: np.ndarray, roll: np.ndarray | None = None):
+        """ContactPoints (and ContactConstants, or None) at the displacements de (n,) [m] and the wheels'
+        rolls (n,) [rad, side frame as in the search; default 0]."""
+        de = np.asarray(de, float).ravel()
+        roll = np.zeros(de.size) if roll is None else np.asarray(roll, float).ravel()
+        v = _interpolate_table(self.stack, self.de0, self.step, self.roll0, self.roll_step, de, roll,
+                               self.names.index("gap"), self.names.index("arm"))
         pts = ContactPoints(*v[:self.n_geo])
         cc = ContactConstants(*v[self.n_geo:]) if self.has_constants else None
         return pts, cc
 
     def flange_contact_shift(self) -> float:
-        """Smallest outward shift |de| [m] at which the flange zone becomes the closest contact."""
+        """Smallest outward shift |de| [m] at which the flange zone becomes the closest contact (no roll)."""
         gap = self.fields["gap"]
         outward = self.de <= 0
         jump = outward & (gap[:, 1] < gap[:, 0])
@@ -178,18 +197,27 @@ class ContactTable:
 
 
 @kernel
-def _interpolate_table(stack, de0, step, de):
-    """Linear interpolation of the table rows stack (n_de, field, zone) at de (m,), clamped to the
-    table; returns (field, m, zone) so that each field is a contiguous (m, zone) array."""
-    n, n_field, n_zone = stack.shape
+def _interpolate_table(stack, de0, step, roll0, roll_step, de, roll, gap_field, arm_field):
+    """Bilinear interpolation of the table stack (n_roll, n_de, field, zone) at (de, roll) (m,), clamped
+    to the table, the gap extended by arm × (roll beyond the range); returns (field, m, zone) so that
+    each field is a contiguous (m, zone) array."""
+    n_r, n, n_field, n_zone = stack.shape
     out = np.empty((n_field, de.size, n_zone))
     for k in range(de.size):
         u = (de[k] - de0) / step
         i = min(max(int(u), 0), n - 2) if u > 0.0 else 0
         w = min(max(u - i, 0.0), 1.0)
-        for j in range(n_field):
+        r = (roll[k] - roll0) / roll_step
+        j = min(max(int(r), 0), n_r - 2) if r > 0.0 else 0
+        v = min(max(r - j, 0.0), 1.0)
+        beyond = roll[k] - (roll0 + (j + v) * roll_step)
+        for f in range(n_field):
             for z in range(n_zone):
-                out[j, k, z] = stack[i, j, z] * (1.0 - w) + stack[i + 1, j, z] * w
+                lo = stack[j, i, f, z] * (1.0 - w) + stack[j, i + 1, f, z] * w
+                hi = stack[j + 1, i, f, z] * (1.0 - w) + stack[j + 1, i + 1, f, z] * w
+                out[f, k, z] = lo * (1.0 - v) + hi * v
+        for z in range(n_zone):
+            out[gap_field, k, z] += out[arm_field, k, z] * beyond
     return out
 
 

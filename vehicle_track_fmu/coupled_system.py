@@ -267,9 +267,10 @@ class VehicleTrackSystem:
                                        amplitude=irr["c"])
             const = self.contact_constants(geo)
         else:
-            geo, const = self.table.lookup(de_table)
-        # the table's gap is of an unrolled wheel over the unperturbed rail: roll and irregularity added
-        gap, dy, arm_signed = _contact_gap(geo.gap, geo.arm, geo.e_wheel, phi_loc, irr["r"], not self.is_3d, kin.z,
+            geo, const = self.table.lookup(de_table, phi_loc)    # the rolled wheel, as the search has it
+        # the table's gap is over the unperturbed rail: its irregularity added; the rail's roll added
+        # to the gap as a rotation about its centre line (Δy φ_rail)
+        gap, dy, arm_signed = _contact_gap(geo.gap, geo.arm, geo.e_wheel, irr["r"], not self.is_3d, kin.z,
                                            kin.rail_w, kin.rail_phi, self.b0, tp.rail_half_spacing)
         geo.const = const
         geo.const_tuple = (const.C11, const.C22, const.C23, const.C33)
@@ -467,21 +468,19 @@ def _lateral_shift(y, roll, rail_v, rail_phi, irr_y, head_height, R0):
 
 
 @kernel
-def _contact_gap(gap_geometry, arm, e_wheel, phi_loc, irr_r, from_table, z, rail_w, rail_phi, b0,
-                 rail_half_spacing):
+def _contact_gap(gap_geometry, arm, e_wheel, irr_r, from_table, z, rail_w, rail_phi, b0, rail_half_spacing):
     """Vertical gap (8, 2) of each contact including all motions, the contact's offset Δy from the
     rail centre line and its signed arm (track-frame y from the wheelset centre) [m].
 
-    gap = gap_geometry (+ arm φ_loc − r for a table of the unrolled wheel over the unperturbed rail)
-    − z_wheelset + w_rail + Δy φ_rail: the rail surface under the contact moves with the centre line
-    and its roll."""
+    gap = gap_geometry (of the rolled wheel; − r for a table over the unperturbed rail) − z_wheelset
+    + w_rail + Δy φ_rail: the rail surface under the contact moves with the centre line and its roll."""
     n_w, n_z = gap_geometry.shape
     gap, dy, arm_signed = np.empty((n_w, n_z)), np.empty((n_w, n_z)), np.empty((n_w, n_z))
     for w in range(n_w):
         for c in range(n_z):
             g = gap_geometry[w, c]
             if from_table:
-                g = g + arm[w, c] * phi_loc[w] - irr_r[w]
+                g = g - irr_r[w]
             dy[w, c] = Y_SIDE[w] * (b0 - e_wheel[w, c] - rail_half_spacing)
             gap[w, c] = g - z[w] + rail_w[w] + dy[w, c] * rail_phi[w]
             arm_signed[w, c] = Y_SIDE[w] * arm[w, c]
