@@ -129,6 +129,18 @@ class ContactGeometry:
                                                   self.R0, self.b0, self.er0, self.step, self.zr, self.gap_ref)
         return self._minima(gap, e_tape, sin_theta, perturbed)
 
+    def search_rolled(self, de, rolls) -> list[ContactPoints]:
+        """Contact points of unyawed wheels over the unperturbed rail at the shifts de (n,), for each roll θ
+        of ``rolls``: the same as ``search(de + R0 θ, θ)`` (the wheel rolled without its lateral shift
+        R0 θ). Roll adds (b0 − e) θ to every point's gap, so the rail is read once for all rolls."""
+        de = np.atleast_1d(np.asarray(de, float))
+        zero = np.zeros(de.size)
+        gap, e_tape, sin_theta = _wheel_rail_gaps(de, zero, zero, np.zeros((1, 1)), zero, zero, False, self.ew,
+                                                  self.zw, self.dzw, self.R0, self.b0, self.er0, self.step, self.zr,
+                                                  self.gap_ref)
+        lever, tilted = self.b0 - self.ew, np.empty_like(gap)
+        return [self._minima(_tilt(gap, theta, lever, tilted), e_tape, sin_theta, False) for theta in rolls]
+
     def _minima(self, gap, e_tape, sin_theta, perturbed) -> ContactPoints:
         """The point of minimum gap in each zone (tread, flange), refined by a parabola through its
         neighbours, with the geometry there (see :func:`_zone_minima`)."""
@@ -165,15 +177,14 @@ class ContactTable:
         self.names = tuple(ContactPoints.__dataclass_fields__)
         self.n_geo = len(self.names)
         self.has_constants = constants is not None
-        rows = []
-        for theta in self.roll:                   # one search per roll: (de × wheel points) arrays stay small
-            pts = geometry.search(self.de + geometry.R0 * theta, np.full(self.de.size, theta))
-            arrays = [getattr(pts, k) for k in self.names]
-            if constants is not None:
-                cc = constants(pts)
-                arrays += [getattr(cc, k) for k in ContactConstants.__dataclass_fields__]
-            rows.append(np.stack(arrays, axis=1))                    # (n_de, field, zone)
-        self.stack = np.ascontiguousarray(np.stack(rows))            # (n_roll, n_de, field, zone)
+        rolled = geometry.search_rolled(self.de, self.roll)                 # (n_roll) × (n_de, zone)
+        pts = ContactPoints(*(np.concatenate([getattr(p, k) for p in rolled]) for k in self.names))
+        arrays = [getattr(pts, k) for k in self.names]
+        if constants is not None:
+            cc = constants(pts)
+            arrays += [getattr(cc, k) for k in ContactConstants.__dataclass_fields__]
+        stack = np.stack(arrays, axis=1)                                     # (n_roll · n_de, field, zone)
+        self.stack = np.ascontiguousarray(stack.reshape(self.roll.size, self.de.size, *stack.shape[1:]))
         self.fields = {k: self.stack[m, :, j] for j, k in enumerate(self.names)}   # at zero roll
         self.n = self.de.size
 
@@ -259,6 +270,17 @@ def _wheel_rail_gaps(de, phi, psi, rail_perturbation, uniform, amplitude, pertur
                 g = depth_r - depth_w - gap_ref
             gap[a, j], e_tape[a, j], sin_theta[a, j] = g, et, st
     return gap, e_tape, sin_theta
+
+
+@kernel
+def _tilt(gap, theta, lever, out):
+    """out = gap + θ · lever per profile point (n, m), points beyond the rail (OFF_RAIL_GAP) left off it."""
+    n, m = gap.shape
+    for a in range(n):
+        for j in range(m):
+            g = gap[a, j]
+            out[a, j] = g if g == OFF_RAIL_GAP else g + theta * lever[j]
+    return out
 
 
 @kernel
