@@ -34,7 +34,7 @@ def test_example1_short(tmp_path):
 def test_example2_short(tmp_path):
     """3 s of example 2 (constraint model): the 3-D head raises the force spectrum above 60 Hz and
     widens the trochoid, without contact chatter (no jumps, no force spikes at any wheel)."""
-    s = studies.example2(tmp_path, distance_m=170, hertz=False)
+    s = studies.example2(tmp_path, distance_m=170, hertz=False, mus=[0.0072], sigmas=[0.004])
     c = s["constraint_3d_vs_2d"]
     assert c["Q_power_above_60Hz_db"] > 3.0
     assert c["Q_power_60_150Hz_db"] > 3.0                # and below the band where 2 ms is numerical
@@ -43,6 +43,10 @@ def test_example2_short(tmp_path):
     w3 = s["all_wheels"]["constraint_3d"]
     assert w3["jump_samples"] == 0 and w3["min_Q"] > 0.2 * studies.STATIC_Q_N
     assert abs(c["peak_Q_all_wheels_rel"]) < 0.15
+    row, = s["cross_section_sweep"]                       # the (μ, σ) sweep, here one point
+    assert (row["mu_m"], row["sigma_m"]) == (0.0072, 0.004)
+    assert row["rms_Q_rel"] < 0                           # a narrow Gaussian keeps less of the short waves
+    assert (tmp_path / "example2_cross_section_sweep.csv").read_text().count("\n") == 2
     assert (tmp_path / "summary.json").stat().st_size > 0
 
 

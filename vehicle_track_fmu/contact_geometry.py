@@ -176,6 +176,7 @@ class ContactTable:
         self.roll0, self.roll_step = float(self.roll[0]), roll_step
         self.names = tuple(ContactPoints.__dataclass_fields__)
         self.n_geo = len(self.names)
+        self._gap_arm = self.names.index("gap"), self.names.index("arm")
         self.has_constants = constants is not None
         rolled = geometry.search_rolled(self.de, self.roll)                 # (n_roll) × (n_de, zone)
         pts = ContactPoints(*(np.concatenate([getattr(p, k) for p in rolled]) for k in self.names))
@@ -193,8 +194,7 @@ class ContactTable:
         rolls (n,) [rad, side frame as in the search; default 0]."""
         de = np.asarray(de, float).ravel()
         roll = np.zeros(de.size) if roll is None else np.asarray(roll, float).ravel()
-        v = _interpolate_table(self.stack, self.de0, self.step, self.roll0, self.roll_step, de, roll,
-                               self.names.index("gap"), self.names.index("arm"))
+        v = _interpolate_table(self.stack, self.de0, self.step, self.roll0, self.roll_step, de, roll, *self._gap_arm)
         pts = ContactPoints(*v[:self.n_geo])
         cc = ContactConstants(*v[self.n_geo:]) if self.has_constants else None
         return pts, cc

@@ -198,8 +198,39 @@ def example1(out: Path, distance_m: float | None = None, fastsim_distance_m: flo
 
 
 # ---- example 2 ------------------------------------------------------------------------------
-def example2(out: Path, distance_m: float | None = None, hertz: bool = True) -> dict:
-    """3-D irregularity (Gaussian across the head) against the same irregularity in 2-D."""
+# the Gaussian's place and spread on the head swept in example 2 (constraint model): does any raise peak Q?
+EXAMPLE2_MU_M = [0.0, 0.0072, 0.015]
+EXAMPLE2_SIGMA_M = [0.004, 0.008, 0.015, 0.025]
+
+
+def _wheel_loads(res: np.ndarray) -> np.ndarray:
+    """Q of every wheel (8, n) on the comparison grid, after the fade-in."""
+    return np.array([_window(*on_grid(res, f"{w}.Q"))[1] for w in WHEEL_NAMES])
+
+
+def _cross_section_sweep(reference: np.ndarray, distance_m, mus, sigmas) -> list[dict]:
+    """Peak and RMS of Q (ws1.L and the largest of all wheels) of the constraint model for each (μ, σ) of
+    example 2's Gaussian, relative to the 2-D run ``reference``."""
+    def stats(res):
+        Q = _wheel_loads(res)
+        return float(Q[0].max()), float(Q.max()), float(np.std(Q[0]))
+    ref = stats(reference)
+    rows = []
+    for mu in mus:
+        for sigma in sigmas:
+            res, wall, err = _run("example2", [f"irregularity.mu={mu}", f"irregularity.sigma={sigma}"], distance_m)
+            if err:
+                raise SimulationError(f"example2, μ = {mu} m, σ = {sigma} m: {err}")
+            peak, peak_all, rms = stats(res)
+            rows.append({"mu_m": mu, "sigma_m": sigma, "peak_Q_N": peak, "peak_Q_rel": _rel(peak, ref[0]),
+                         "peak_Q_all_wheels_rel": _rel(peak_all, ref[1]), "rms_Q_rel": _rel(rms, ref[2]),
+                         "wall_s": wall})
+    return rows
+
+
+def example2(out: Path, distance_m: float | None = None, hertz: bool = True, mus=None, sigmas=None) -> dict:
+    """3-D irregularity (Gaussian across the head) against the same irregularity in 2-D; then the
+    constraint model over the Gaussian's place μ and spread σ (``mus``, ``sigmas``; empty: no sweep)."""
     runs = {"constraint_2d": _run("example1", [], distance_m), "constraint_3d": _run("example2", [], distance_m)}
     if hertz:
         runs["hertz_2d"] = _run("example1", HERTZ, distance_m)
@@ -230,7 +261,7 @@ def example2(out: Path, distance_m: float | None = None, hertz: bool = True) -> 
     # every wheel: a 3-D head can make the rigid contact chatter at one wheel while ws1.L runs calmly
     summary["all_wheels"] = {}
     for k, (res, _, _) in runs.items():
-        Q = np.array([_window(*on_grid(res, f"{w}.Q"))[1] for w in WHEEL_NAMES])
+        Q = _wheel_loads(res)
         jump = np.array([_window(*on_grid(res, f"{w}.jump"))[1] for w in WHEEL_NAMES])
         summary["all_wheels"][k] = {"max_Q": float(Q.max()), "wheel_of_max_Q": WHEEL_NAMES[int(Q.max(1).argmax())],
                                     "min_Q": float(Q.min()), "jump_samples": int(jump.sum())}
@@ -251,7 +282,13 @@ def example2(out: Path, distance_m: float | None = None, hertz: bool = True) -> 
     if hertz:
         summary["constraint_vs_hertz_3d_peak_Q_rel"] = _rel(summary["Q"]["constraint_3d"]["max"],
                                                             summary["Q"]["hertz_3d"]["max"])
+    sweep = _cross_section_sweep(runs["constraint_2d"][0], distance_m, EXAMPLE2_MU_M if mus is None else mus,
+                                 EXAMPLE2_SIGMA_M if sigmas is None else sigmas)
+    summary["cross_section_sweep"] = sweep
     out.mkdir(parents=True, exist_ok=True)
+    if sweep:
+        keys = list(sweep[0])
+        _write_table(out / "example2_cross_section_sweep.csv", keys, [[r[k] for k in keys] for r in sweep])
     rows = [[k, g, v["max"], v["min"], v["rms_dynamic"], v["power_2_60Hz"], v["power_above_60Hz"]]
             for g in ("Q", "Y") for k, v in summary[g].items()]
     _write_table(out / "example2_forces.csv", ["run", "force", "max", "min", "rms_dynamic", "power_2_60Hz",
