@@ -208,9 +208,9 @@ def _wheel_loads(res: np.ndarray) -> np.ndarray:
     return np.array([_window(*on_grid(res, f"{w}.Q"))[1] for w in WHEEL_NAMES])
 
 
-def _cross_section_sweep(reference: np.ndarray, distance_m, mus, sigmas) -> list[dict]:
+def _cross_section_sweep(reference: np.ndarray, distance_m, mus, sigmas, done: dict) -> list[dict]:
     """Peak and RMS of Q (ws1.L and the largest of all wheels) of the constraint model for each (μ, σ) of
-    example 2's Gaussian, relative to the 2-D run ``reference``."""
+    example 2's Gaussian, relative to the 2-D run ``reference``; ``done`` {(μ, σ): result} already run."""
     def stats(res):
         Q = _wheel_loads(res)
         return float(Q[0].max()), float(Q.max()), float(np.std(Q[0]))
@@ -218,7 +218,11 @@ def _cross_section_sweep(reference: np.ndarray, distance_m, mus, sigmas) -> list
     rows = []
     for mu in mus:
         for sigma in sigmas:
-            res, wall, err = _run("example2", [f"irregularity.mu={mu}", f"irregularity.sigma={sigma}"], distance_m)
+            if (mu, sigma) in done:
+                res, wall, err = done[(mu, sigma)]
+            else:
+                res, wall, err = _run("example2", [f"irregularity.mu={mu}", f"irregularity.sigma={sigma}"],
+                                      distance_m)
             if err:
                 raise SimulationError(f"example2, μ = {mu} m, σ = {sigma} m: {err}")
             peak, peak_all, rms = stats(res)
@@ -283,7 +287,8 @@ def example2(out: Path, distance_m: float | None = None, hertz: bool = True, mus
         summary["constraint_vs_hertz_3d_peak_Q_rel"] = _rel(summary["Q"]["constraint_3d"]["max"],
                                                             summary["Q"]["hertz_3d"]["max"])
     sweep = _cross_section_sweep(runs["constraint_2d"][0], distance_m, EXAMPLE2_MU_M if mus is None else mus,
-                                 EXAMPLE2_SIGMA_M if sigmas is None else sigmas)
+                                 EXAMPLE2_SIGMA_M if sigmas is None else sigmas,
+                                 {(sc3.irregularity.mu, sc3.irregularity.sigma): runs["constraint_3d"]})
     summary["cross_section_sweep"] = sweep
     out.mkdir(parents=True, exist_ok=True)
     if sweep:
