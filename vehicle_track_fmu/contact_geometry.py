@@ -125,9 +125,7 @@ class ContactGeometry:
             rp = float_arrays(rail_perturbation, shape=(self.n_rail,))[0].reshape(1, self.n_rail)
         base, amp = float_arrays(0.0 if uniform is None else uniform, 1.0 if amplitude is None else amplitude,
                                  shape=(n,))
-        gap, e_tape, sin_theta = _wheel_rail_gaps(de, phi, psi, rp, base, amp, perturbed, self.ew, self.zw, self.dzw,
-                                                  self.R0, self.b0, self.er0, self.step, self.zr, self.gap_ref)
-        return self._minima(gap, e_tape, sin_theta, perturbed)
+        return self._minima(*self._gaps(de, phi, psi, rp, base, amp, perturbed), perturbed)
 
     def search_rolled(self, de, rolls) -> list[ContactPoints]:
         """Contact points of unyawed wheels over the unperturbed rail at the shifts de (n,), for each roll θ
@@ -135,11 +133,14 @@ class ContactGeometry:
         R0 θ). Roll adds (b0 − e) θ to every point's gap, so the rail is read once for all rolls."""
         de = np.atleast_1d(np.asarray(de, float))
         zero = np.zeros(de.size)
-        gap, e_tape, sin_theta = _wheel_rail_gaps(de, zero, zero, np.zeros((1, 1)), zero, zero, False, self.ew,
-                                                  self.zw, self.dzw, self.R0, self.b0, self.er0, self.step, self.zr,
-                                                  self.gap_ref)
+        gap, e_tape, sin_theta = self._gaps(de, zero, zero, np.zeros((1, 1)), zero, zero, False)
         lever, tilted = self.b0 - self.ew, np.empty_like(gap)
         return [self._minima(_tilt(gap, theta, lever, tilted), e_tape, sin_theta, False) for theta in rolls]
+
+    def _gaps(self, de, phi, psi, rail_perturbation, uniform, amplitude, perturbed):
+        """(gap, e_tape, sin θ) of every wheel-profile point of n wheels (see :func:`_wheel_rail_gaps`)."""
+        return _wheel_rail_gaps(de, phi, psi, rail_perturbation, uniform, amplitude, perturbed, self.ew, self.zw,
+                                self.dzw, self.R0, self.b0, self.er0, self.step, self.zr, self.gap_ref)
 
     def _minima(self, gap, e_tape, sin_theta, perturbed) -> ContactPoints:
         """The point of minimum gap in each zone (tread, flange), refined by a parabola through its
