@@ -78,3 +78,33 @@ def test_a_landing_wheel_carries_creep_in_its_first_closed_step():
             assert np.hypot(m.lam[0, 0, X], m.lam[0, 0, T]) > 0.0     # creep on the landing step
         was_open = N_now == 0
     assert landings >= 1
+
+
+def test_a_sliding_contact_pushes_where_the_creep_law_points_after_the_step():
+    """Where the creep force is saturated the force is μ N along the direction of the creep law's force at the
+    contact's creepages (Kalker's linear law: −G a b (C11 ξ, C22 η + √(ab) C23 φ); SHE scales its size
+    only). The flange-root contact of curve_r600 slides (|F_t| = μ N) on the light rail head at 2 ms; its
+    force at the end of each step is checked against that direction, computed here from the step's
+    creepages, ellipse and Kalker's coefficients. Before the sliding direction was linearised in the solve
+    (it came from the prediction), 98 % of such contact-steps pushed against it (> 90°) — the direction
+    flipped from step to step and the run derailed at 5.8 s. Now 2 of ~1700 do (0.1 %): a sliding contact
+    turns at most MAX_SLIDING_TURNS times a step, and in two-point contact the turns of one zone can undo
+    the other's."""
+    from vehicle_track_fmu.physics.creep import KalkerCoefficients
+    m = ConstraintCoupledModel(load_scenario("curve_r600", ["distance_m=200", "dt=2e-3"]))
+    kalker = KalkerCoefficients(m.sc.poisson)
+    cosines = []
+    for _ in range(int(round(6.0 / m.dt))):              # the leading wheelset 55 m into the circle
+        m.step()
+        f = m._raw[0]
+        saturated = (f.N > 0) & (np.hypot(f.Fxi, f.Feta) >= m.creep.friction * f.N * (1 - 1e-6))
+        if saturated.any():
+            C11, C22, C23, _ = kalker(f.a, f.b)
+            law_x = -f.a * f.b * C11 * f.xi
+            law_y = -f.a * f.b * (C22 * f.eta + np.sqrt(f.a * f.b) * C23 * f.spin)
+            cos = (f.Fxi * law_x + f.Feta * law_y) / (np.hypot(f.Fxi, f.Feta) * np.hypot(law_x, law_y))
+            cosines.extend(cos[saturated])
+    cosines = np.array(cosines)
+    assert cosines.size > 500                            # it does slide (measured ~1700 contact-steps)
+    assert np.mean(cosines <= 0.0) < 0.005               # against the law's direction: measured 0.1 %
+    assert np.median(cosines) > np.cos(np.radians(6.0))  # mostly within the solve's 6°

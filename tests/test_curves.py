@@ -425,38 +425,20 @@ def test_track_geometry_inputs_out_of_range_are_refused(name, value, message):
 
 
 @pytest.mark.slow
-def test_flange_root_contact_in_the_tight_curve_constraint_at_quarter_ms_equals_hertz():
-    """curve_r600 (100 km/h, 77 mm deficiency): the leading outer wheel runs on its flange root. Two
-    normal-contact models written apart — the rigid constraint and the Hertz spring — give its
-    quasi-static lateral and vertical force within 5 % (measured 0.12 % and 0.01 %) once the constraint
-    model's step is 0.25 ms; at 0.5 ms it settles at another state (Y −36 %), at 1 ms it chatters and at
-    2 ms it stops (README, Curved track)."""
+def test_flange_root_contact_in_the_tight_curve_constraint_at_2_ms_equals_hertz():
+    """curve_r600 (100 km/h, 77 mm deficiency): the leading outer wheel runs on its flange root with its
+    creep force saturated. Two normal-contact models written apart — the rigid constraint at the paper's
+    2 ms and the Hertz spring at 0.1 ms — give its quasi-static lateral and vertical force within 5 %
+    (measured +0.6 % and +0.01 %), and the constraint model's Y there is steady (before the sliding
+    contacts' direction was linearised it chattered and derailed at 5.8 s: README, Curved track)."""
     from vehicle_track_fmu import load_scenario
     runs = {}
-    for label, extra in (("hertz", []), ("constraint", ['contact_model="constraint"', "dt=2.5e-4"])):
+    for label, extra in (("hertz", ['contact_model="hertz"', "dt=1e-4"]), ("constraint", ["dt=2e-3"])):
         res = simulate(load_scenario("curve_r600", ["distance_m=200", "output_interval=2e-3", *extra]))
         inside = res["x_vehicle"] > 150.0                     # in the circle, settled
         runs[label] = {k: float(res[f"ws1.L.{k}"][inside].mean()) for k in ("Y", "Q", "delta")}
+        runs[label]["Y_std"] = float(res["ws1.L.Y"][inside].std())
     assert runs["hertz"]["delta"] > 0.3                       # on the flange root (tread: < 0.1 rad)
     for k in ("Y", "Q"):
         assert runs["constraint"][k] == pytest.approx(runs["hertz"][k], rel=0.05), (k, runs)
-
-
-def test_the_constraint_model_warns_when_its_step_is_too_coarse_for_flange_root_contact():
-    """At 0.5 ms in curve_r600 the leading outer wheel sits on its flange root, where the constraint
-    model's forces converge only at 0.25 ms: a FlangeContactStepWarning names the step and the remedy
-    once the contact has lasted 0.1 s. At 0.25 ms, and on tangent track at 2 ms, there is none."""
-    import warnings
-    from vehicle_track_fmu import load_scenario
-    from vehicle_track_fmu.simulator import FlangeContactStepWarning
-    cases = {"0.5 ms": ("curve_r600", ['contact_model="constraint"', "dt=5e-4", "distance_m=100"]),
-             "0.25 ms": ("curve_r600", ['contact_model="constraint"', "dt=2.5e-4", "distance_m=100"]),
-             "tangent": ("example1", ["distance_m=40"])}
-    said = {}
-    for label, (scenario, extra) in cases.items():
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            simulate(load_scenario(scenario, ["output_interval=2e-3", *extra]))
-        said[label] = [str(w.message) for w in caught if issubclass(w.category, FlangeContactStepWarning)]
-    assert len(said["0.5 ms"]) == 1 and "dt = 0.5 ms" in said["0.5 ms"][0] and "2.5e-4" in said["0.5 ms"][0]
-    assert said["0.25 ms"] == [] and said["tangent"] == []
+    assert runs["constraint"]["Y_std"] < 0.05 * runs["constraint"]["Y"], runs      # steady (measured 1.1 %)

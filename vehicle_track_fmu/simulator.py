@@ -22,7 +22,7 @@ import numpy as np
 from .config import MAX_CANT, MIN_RADIUS, ConfigError, Scenario, load_scenario
 from .physics.compiled import kernel
 from .physics.coupled_system import ExternalInputs, ModelBreakdown
-from .physics.constraint_coupling import FLANGE_ROOT_ANGLE, FLANGE_ROOT_MAX_DT, ConstraintCoupledModel
+from .physics.constraint_coupling import ConstraintCoupledModel
 from .physics.hertz_coupling import HertzCoupledModel
 from .outputs import OUTPUT_NAMES, PER_WHEEL_KEYS
 from .physics.vehicle import dof
@@ -50,13 +50,6 @@ class CreepRegularisationWarning(UserWarning):
     """The run is slower than the scenario's creep_speed_floor: creepages are referred to the floor."""
 
 
-class FlangeContactStepWarning(UserWarning):
-    """The constraint model runs in sustained flange-root contact with a step too coarse for it."""
-
-
-FLANGE_WARNING_AFTER_S = 0.1     # s of flange-root contact (summed) before the step warning is given
-
-
 class Simulator:
     """A vehicle–track model advanced from outside, with named inputs and outputs."""
 
@@ -75,9 +68,6 @@ class Simulator:
         self._inputs_held = False              # the model holds _inputs_prev with zero rate
         self._inputs_changed = False           # set_inputs was called since the inputs were last applied
         self._t_host = 0.0          # the caller's current communication point (last target time)
-        # the constraint model beyond its flange-root step: watched, and a warning once it matters
-        self._flange_watch = isinstance(self.model, ConstraintCoupledModel) and self.dt > FLANGE_ROOT_MAX_DT * 1.0001
-        self._flange_time = 0.0
 
     @property
     def time(self) -> float:
@@ -140,27 +130,12 @@ class Simulator:
         try:
             while self.model.n_steps < n_target:
                 self.model.step()
-                if self._flange_watch and self.model.on_flange_root():
-                    self._flange_steps()
         except ModelBreakdown as exc:
             raise SimulationError(str(exc)) from None
         self._t_host = max(self._t_host, float(t))
         if not math.isfinite(float(np.add.reduce(self.model.q))):      # NaN or inf anywhere in q
             raise SimulationError(f"the model diverged at t = {self.time:.6f} s (dt = {self.dt} s too large "
                                   f"for the {self.scenario.contact_model} model?)")
-
-    def _flange_steps(self) -> None:
-        """One more step in flange-root contact at a step beyond FLANGE_ROOT_MAX_DT: warned once, after
-        FLANGE_WARNING_AFTER_S of it (a flange touch in passing is not the case; a tight curve is)."""
-        self._flange_time += self.dt
-        if self._flange_time >= FLANGE_WARNING_AFTER_S:
-            self._flange_watch = False
-            warnings.warn(f"the constraint model has run {self._flange_time:.2f} s with a wheel on its flange root "
-                          f"(contact angle > {math.degrees(FLANGE_ROOT_ANGLE):.0f}°, by t = {self.time:.2f} s) "
-                          f"at dt = {self.dt * 1e3:g} ms: its forces there converge only at dt <= "
-                          f"{FLANGE_ROOT_MAX_DT * 1e3:g} ms (in a 600 m curve the lateral force was 36 % low at "
-                          "0.5 ms; README, Curved track) — rerun with dt = 2.5e-4 or the Hertz model",
-                          FlangeContactStepWarning, stacklevel=3)
 
     def get_state(self) -> dict:
         """Everything needed to continue bit-identically (model state and input history)."""

@@ -65,7 +65,7 @@ class AdapterSlave:
         self.log(message, self.ERROR_STATUS)
 
     def _logging_warnings(self, call, *args):
-        """call(*args) with the model's warnings (e.g. FlangeContactStepWarning) logged to the host at
+        """call(*args) with the model's warnings (e.g. CreepRegularisationWarning) logged to the host at
         warning level, once per place as outside an FMU; an exception propagates and logs nothing."""
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("default")

@@ -59,10 +59,8 @@ CREEP = np.array([X, T, S])
 GAP_TOLERANCE = 1e-8                # m: an open contact closes when its gap would fall below −this
 MAX_ACTIVE_SET_PASSES = 3 * N_CONTACTS
 FORCE_BREAKDOWN = 100.0             # × static wheel load: a normal force beyond means the model broke down
-FLANGE_ROOT_ANGLE = 0.25            # rad: a loaded contact steeper than this is on the flange root or flange
-#                                     (S1002 and conical treads stay below 0.1 rad)
-FLANGE_ROOT_MAX_DT = 2.5e-4         # s: the largest step whose flange-root contact forces converged
-#                                     (curve_r600: 0.25 ms within 0.12 % of the Hertz model; 0.5 ms −36 %)
+MAX_SLIDING_TURNS = 3               # direction updates of one sliding contact within a step
+SLIDING_DIRECTION_COS = 0.995       # a sliding force within ~6° of the law's direction after the step stays
 
 
 class ConstraintCoupledModel(VehicleTrackSystem):
@@ -196,12 +194,6 @@ class ConstraintCoupledModel(VehicleTrackSystem):
                 *self.table_contact_arguments(), self.creep.shear_modulus, self.creep.friction,
                 self.creep.law == "kalker-she")
 
-    def on_flange_root(self) -> bool:
-        """A loaded contact steeper than FLANGE_ROOT_ANGLE after the last step."""
-        if self._raw is None:
-            return False
-        return _loaded_and_steeper(self.lam, self._raw[1].delta, FLANGE_ROOT_ANGLE)    # after every step
-
     # ---- one step -------------------------------------------------------------------------
     def step(self):
         dt, ga, prof = self.dt, self.track_stepper, self.profile
@@ -271,7 +263,8 @@ class ConstraintCoupledModel(VehicleTrackSystem):
                     self.sc.track.head_height, q_star, q_pred, self.wheel_dofs, idx, u_pred, gap, self.active,
                     self.cand_pos, self.G_cand, self.Gv, D, F_pred, P, 1 - af, MAX_ACTIVE_SET_PASSES, GAP_TOLERANCE,
                     self.creep.friction, sliding, direction, self.Kv_ws, F_known, self.ws_dofs, self.q, self.qd,
-                    self.qdd, self.u, self.v, self.acc, dt, beta, gam, nu_pred, geo.const.a_unit, geo.const.b_unit)
+                    self.qdd, self.u, self.v, self.acc, dt, beta, gam, nu_pred, geo.const.a_unit, geo.const.b_unit,
+                    N_lin)
             except np.linalg.LinAlgError as exc:
                 raise np.linalg.LinAlgError(f"at t = {self.t:.4f} s {exc}") from exc     # which solve: in its text
         t2 = time.perf_counter() if prof else 0.0
@@ -325,16 +318,6 @@ class ConstraintCoupledModel(VehicleTrackSystem):
 
 
 # ---- compiled kernels of the step (numba when installed, see compiled.py) ----------------------
-@kernel
-def _loaded_and_steeper(lam, delta, angle):
-    """Whether a contact carries a normal force (lam (8, 2, 4)) at a contact angle |δ| > angle [rad]."""
-    for w in range(delta.shape[0]):
-        for z in range(delta.shape[1]):
-            if lam[w, z, N] > 0.0 and abs(delta[w, z]) > angle:
-                return True
-    return False
-
-
 @kernel
 def _interface_rows(J, J_omega, delta, Nw, Nv, Nphi, dy, head_height):
     """Jw (8, 2, 4, 5) and Jr (8, 2, 4, 10): see ConstraintCoupledModel._interface_rows."""
@@ -411,7 +394,7 @@ def _vehicle_update(q_star, Kv_ws, gen_ws, F_known, ws_dofs, one_minus_af):
 @kernel
 def _solve_contact_forces(J, J_omega, delta, Nw, Nv, Nphi, dy, head_height, dq_star, wheel_dofs,
                           u_star, idx, u_pred, gap, active_prev, cand_pos, G_cand, Gv, D, F_pred, P, one_minus_af,
-                          max_passes, gap_tolerance, friction, sliding, direction):
+                          max_passes, gap_tolerance, friction, sliding, direction, nu_pred, N_lin):
     """The contact forces at t_{n+1} from the free motion (q*, u*) and the contacts linearised at the
     prediction: interface rows J, relative motion e of the free motion (16, 4), normal gaps; the active
     set starts from the contacts closed at t_n and those the prediction closes (_active_set). Returns
@@ -434,7 +417,7 @@ def _solve_contact_forces(J, J_omega, delta, Nw, Nv, Nphi, dy, head_height, dq_s
                 raise RuntimeError("a wheel left the precomputed rail compliance range (window bookkeeping)")
     lam, rel, closed, passes, fallback = _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P,
                                                      one_minus_af, max_passes, gap_tolerance, friction, sliding,
-                                                     direction)
+                                                     direction, nu_pred, N_lin)
     gen_ws, load = _contact_loads(Jw, Jr, lam.reshape(n_w, n_z, 4), idx, u_star.size)   # the rail takes −λ
     return lam, rel, closed, passes, fallback, gen_ws, load
 
@@ -500,7 +483,7 @@ def _table_step(q, qd, qdd, Kv_inv, R_vehicle, F0, act_map, actuator, F_prev, af
         chol, envelope, rhs_free, J, J_omega, values[fields[3]], Nw, Nv, Nphi, dy, head_height, q_star, q_pred,
         wheel_dofs, idx, u_pred, gap, active, cand_pos, G_cand, Gv, D, F, P, one_minus_af, max_passes,
         gap_tolerance, friction, sliding, direction, Kv_ws, F_known, ws_dofs, q, qd, qdd, u, v, acc, dt, beta,
-        gamma, nu, values[fields[6]], values[fields[7]])
+        gamma, nu, values[fields[6]], values[fields[7]], N_lin)
     return (values, J, J_omega, lam1, passes, fallback, N_max, q1, qd1, qdd1, F1, u1, v1, a1, load, contact,
             rail)
 
@@ -509,7 +492,7 @@ def _table_step(q, qd, qdd, Kv_inv, R_vehicle, F0, act_map, actuator, F_prev, af
 def _contact_step(chol, envelope, rhs_free, J, J_omega, delta, Nw, Nv, Nphi, dy, head_height, q_star, q_pred, wheel_dofs,
                   idx, u_pred, gap, active_prev, cand_pos, G_cand, Gv, D, F_pred, P, one_minus_af, max_passes,
                   gap_tolerance, friction, sliding, direction, Kv_ws, F_known, ws_dofs, q, qd, qdd, u, v, acc,
-                  dt, beta, gamma, nu_pred, a_unit, b_unit):
+                  dt, beta, gamma, nu_pred, a_unit, b_unit, N_lin):
     """From the free motions to t_{n+1} in one compiled call: the track's free motion u* (K_eff u* =
     rhs_free, solved over the factor's envelope), the contact forces (_solve_contact_forces), the track's correction
     u = u* + (1 − αf) K_eff⁻¹ (−Jᵀ λ) (the second solve), the vehicle's (_vehicle_update), both Newmark
@@ -521,7 +504,7 @@ def _contact_step(chol, envelope, rhs_free, J, J_omega, delta, Nw, Nv, Nphi, dy,
     lam, rel, closed, passes, fallback, gen_ws, load = _solve_contact_forces(
         J, J_omega, delta, Nw, Nv, Nphi, dy, head_height, q_star - q_pred, wheel_dofs, u_star, idx, u_pred,
         gap, active_prev, cand_pos, G_cand, Gv, D, F_pred, P, one_minus_af, max_passes, gap_tolerance,
-        friction, sliding, direction)
+        friction, sliding, direction, nu_pred, N_lin)
     N_max = 0.0
     for c in range(lam.shape[0]):
         N_max = max(N_max, abs(lam[c, N]))
@@ -650,25 +633,31 @@ def _contact_response(lam, Jw, Jr, cp, G_cand, Gv, one_minus_af):
 
 @kernel
 def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_af, max_passes, gap_tolerance,
-                friction, sliding0, direction0):
+                friction, sliding0, direction0, nu_pred, N_lin):
     """Contact forces λ (16, 4) at t_{n+1} and the active set: closed contacts (g = 0, N ≥ 0), open
     ones with gap ≥ 0 after the step, and the tangential forces within Coulomb's cone, |(Fξ, Fη)| ≤ μ N.
 
     Per pass, with the contacts k closed: unknowns λ = (Fξ, Fη, N, Ms) per closed contact; normal rows
     g + e_n + S_n λ = 0; creep rows λ_c = F_c(ν*) + D (ν − ν*), ν − ν* = P (e_c + S_c λ); in one matrix,
     with L = diag per contact (1 on the normal, −P D on the creep components): (L S + E_c) λ = F̃ − L e.
-    A sliding contact's creep rows are instead (Fξ, Fη) = μ N ê (the bound as a constraint of the solve,
-    so that wheel and rail get the bounded force consistently): the contacts whose creep force at the
-    prediction is saturated (sliding0, ê = direction0: the law at full slip, or Kalker's linear law
-    beyond the cone) from the start — a secant through the origin would drag a saturated force below
-    μ N as the creepage changes within the step — and any other closed contact once its linearised
-    force leaves the cone (ê its direction then).
+    A sliding contact's creep rows are instead (Fξ, Fη) = μ N ê + (I − ê êᵀ) D (ν − ν*): the bound along
+    the sliding direction ê as a constraint of the solve (so that wheel and rail get the bounded force
+    consistently), the law's stiffness across it (the linearisation of μ N ê(ν), ê the direction of the
+    law's force at ν: without it the direction is explicit, and a sliding flange-root contact on the
+    light rail head turned it back and forth from step to step — curve_r600 at 2 ms derailed); after the
+    solve its force goes back onto the cone (the cross term adds a second-order excess). Sliding from the
+    start are the contacts whose creep force at the prediction is saturated (sliding0, ê = direction0:
+    the law at full slip, or Kalker's linear law beyond the cone) — a secant through the origin would
+    drag a saturated force below μ N as the creepage changes within the step — and any other closed
+    contact once its linearised force leaves the cone (ê its direction then).
     Then the contacts' relative motion e + J ΔX (16, 4) after the step, and the first violating contact
     (a closed one pulling, N < 0, or an open one closing, gap < −tolerance) changes state (Murty's
     least-index rule: one per pass, which cannot cycle for the normal problem, S_nn being positive
     definite; changing all at once cycles at two-point contact, tread opening as the flange closes);
-    with the normal set consistent, the first closed contact outside the cone starts sliding (once
-    sliding it stays so within the step; opening resets it). After ``max_passes`` without a consistent
+    with the normal set consistent, the first sliding contact whose ê is more than ~6° off the law's
+    direction after the step (_law_force_after_step) turns to it, or, where the slip reversed (> 90°),
+    goes back to the creep law (MAX_SLIDING_TURNS per contact and step); then the first closed contact
+    outside the cone starts sliding (opening resets it). After ``max_passes`` without a consistent
     set (the creep rows make the problem non-symmetric) only pulling contacts open, which ends within
     16 more passes with N ≥ 0 (a gap may stay slightly closed; the next step's gap corrects it).
     Returns λ, e + J ΔX, the closed set, passes, fallback used.
@@ -677,6 +666,7 @@ def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_
     active = active.copy()
     sliding = sliding0.copy()
     direction = direction0.copy()
+    turns = np.zeros(n_c, np.int64)            # direction updates of each sliding contact in this step
     opening_only = False
     fallback = False
     lam = np.zeros((n_c, 4))
@@ -695,8 +685,8 @@ def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_
             for d in range(4):
                 lam[c, d] = 0.0
         if k.size > 0:
-            S = _interface_compliance(k, Jw, Jr, cp, G_cand, Gv, one_minus_af)
-            A, rhs = _interface_system(k, S, D, P, e, g_n, F_pred, sliding, direction, friction)
+            compliance = _interface_compliance(k, Jw, Jr, cp, G_cand, Gv, one_minus_af)
+            A, rhs = _interface_system(k, compliance, D, P, e, g_n, F_pred, sliding, direction, friction)
             x = _gauss_solve(A, rhs)                # raises LinAlgError if singular
             for i in range(k.size):
                 for d in range(4):
@@ -716,6 +706,21 @@ def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_
                 break
         if first < 0:
             for c in range(n_c):
+                if active[c] and sliding[c] and turns[c] < MAX_SLIDING_TURNS:
+                    f_x, f_t = _law_force_after_step(c, D, nu_pred, rel, P, lam[c, N] / N_lin.ravel()[c])
+                    f_abs = math.hypot(f_x, f_t)
+                    along = direction[c, 0] * f_x + direction[c, 1] * f_t
+                    if f_abs > 0.0 and along < SLIDING_DIRECTION_COS * f_abs:
+                        turns[c] += 1
+                        first = c
+                        if along < 0.0:                     # the slip reversed: the creep law takes over
+                            sliding[c] = False
+                        else:                               # it turned: slide along the law's direction
+                            direction[c, 0], direction[c, 1] = f_x / f_abs, f_t / f_abs
+                        break
+            if first >= 0:
+                continue
+            for c in range(n_c):
                 if active[c] and not sliding[c]:
                     ft = math.hypot(lam[c, X], lam[c, T])
                     if ft > friction * lam[c, N] * (1.0 + 1e-12) and ft > 0.0:
@@ -731,7 +736,28 @@ def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_
             fallback = True
         active[first] = not active[first]
         sliding[first] = False
+    for c in range(n_c):
+        # a sliding force's stiffness across ê adds a component beyond μ N (second order in the turn):
+        # back onto the cone, keeping its direction
+        if active[c] and sliding[c]:
+            ft = math.hypot(lam[c, X], lam[c, T])
+            limit = friction * lam[c, N]
+            if ft > limit and ft > 0.0:
+                lam[c, X] *= limit / ft
+                lam[c, T] *= limit / ft
     return lam, rel, active, passes, fallback
+
+
+@kernel
+def _law_force_after_step(c, D, nu_pred, rel, P, load_ratio):
+    """The tangential force (Fξ, Fη) of contact c's linearised creep law (D: 16, 3, 3) at its creepages after
+    the step, ν* + P J ΔX; D's spin terms, built on the ellipse at the normal force N_lin, carried to the one
+    at N_{n+1} = load_ratio × N_lin (√(ab) ∝ N^(1/3)). Only its direction is used."""
+    xi = nu_pred[c, 0] + P * rel[c, X]
+    eta = nu_pred[c, 1] + P * rel[c, T]
+    spin = (nu_pred[c, 2] + P * rel[c, S]) * load_ratio ** (1.0 / 3.0)
+    return (D[c, 0, 0] * xi + D[c, 0, 1] * eta + D[c, 0, 2] * spin,
+            D[c, 1, 0] * xi + D[c, 1, 1] * eta + D[c, 1, 2] * spin)
 
 
 @kernel
@@ -769,7 +795,7 @@ def _gauss_solve(A, b):
 @kernel
 def _interface_system(k, compliance, D, P, e, g_n, F_pred, sliding, direction, friction):
     """(L S + E_c) λ = F̃ − L e (see _active_set), S the compliance: matrix (4m, 4m) and right-hand
-    side (4m,); a sliding contact's Fξ, Fη rows are Fξ − μ êξ N = 0, Fη − μ êη N = 0."""
+    side (4m,); a sliding contact's Fξ, Fη rows are (Fξ, Fη) − μ N ê − (I − ê êᵀ) D P (e_c + S_c λ) = 0."""
     m = k.size
     A = np.zeros((4 * m, 4 * m))
     rhs = np.empty(4 * m)
@@ -783,14 +809,18 @@ def _interface_system(k, compliance, D, P, e, g_n, F_pred, sliding, direction, f
         # creep rows: λ_c − (−P D) (e_c + S_c λ) = F(ν*)
         for a in range(3):
             row = 4 * i + creep[a]
-            if sliding[c] and a < 2:
-                A[row, row] = 1.0
+            slides = sliding[c] and a < 2
+            if slides:
+                # μ N along ê, the law's stiffness across it: (Fξ, Fη) = μ N ê + (I − ê êᵀ) D (ν − ν*)
                 A[row, 4 * i + N] = -friction * direction[c, a]
-                rhs[row] = 0.0
-                continue
-            r = F_pred[c, a]
+                r = 0.0
+            else:
+                r = F_pred[c, a]
             for b in range(3):
-                L = -P * D[c, a, b]
+                D_ab = D[c, a, b]
+                if slides:
+                    D_ab -= direction[c, a] * (direction[c, 0] * D[c, 0, b] + direction[c, 1] * D[c, 1, b])
+                L = -P * D_ab
                 r -= L * e[c, creep[b]]
                 for col in range(4 * m):
                     A[row, col] += L * compliance[4 * i + creep[b], col]
