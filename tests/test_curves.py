@@ -97,6 +97,17 @@ def test_heading_and_offset_are_the_closed_forms_of_circle_and_clothoid():
     assert lay.cant(L / 2) == pytest.approx(0.05)
 
 
+def test_one_position_gives_what_an_array_of_positions_gives():
+    """The outputs evaluate the layout at one position per step (a scalar path without array calls): on a fine
+    grid through every joint of curve_r2800's layout, and at the joints themselves, it equals the array
+    path bit for bit."""
+    from vehicle_track_fmu import load_scenario
+    lay = TrackLayout(load_scenario("curve_r2800").layout, RAIL_SPACING)
+    xs = np.concatenate([np.linspace(-50.0, 600.0, 20001), lay.bounds[1:-1]])
+    for f in (lay.curvature, lay.cant, lay.heading, lay.heading_integral, lay.curvature_slope, lay.cant_slope):
+        assert np.array_equal(f(xs), [f(float(x)) for x in xs]), f.__name__
+
+
 # ---- the frames' loads -----------------------------------------------------------------------
 
 def _frame(speed, cant, R=1000.0, gyroscopic=False):

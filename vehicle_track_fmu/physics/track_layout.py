@@ -10,6 +10,8 @@ angle of the track plane is φ_t = asin(h / s), s the distance of the rail centr
 """
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 
 from ..config import TrackLayoutParams
@@ -50,6 +52,7 @@ class TrackLayout(_LayoutGeometry):
         # evaluated from a reference point (its left end; the first from x1) where κ, h, ψ, Ψ are kept.
         self.bounds = np.concatenate([[-np.inf], x, [np.inf]])
         self.x_ref = np.concatenate([[x[0]], x])
+        self._bounds_list, self._x_ref_list = self.bounds.tolist(), self.x_ref.tolist()
         self.k = np.concatenate([[k[0]], k])
         self.h = np.concatenate([[h[0]], h])
         dx = np.diff(x)
@@ -62,6 +65,9 @@ class TrackLayout(_LayoutGeometry):
         self.psi, self.big = psi, big
 
     def _piece(self, x):
+        if isinstance(x, float):          # one position (the outputs' per step): no array calls
+            i = min(max(bisect.bisect_right(self._bounds_list, x) - 1, 0), self.x_ref.size - 1)
+            return i, x - self._x_ref_list[i]
         x = np.asarray(x, float)
         i = np.searchsorted(self.bounds, x, side="right") - 1
         i = np.clip(i, 0, self.x_ref.size - 1)
