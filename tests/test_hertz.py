@@ -37,19 +37,22 @@ def test_hertz_force_law_and_static_stiffness():
     assert 0.9e9 < k_lin < 1.6e9          # "linearised Hertz stiffness ≈ 1.1e9 N/m"
 
 
-def test_two_point_contact_at_rest_carries_the_wheel_load_between_tread_and_flange_root():
-    """Both rails moved in by 5.1 mm (two signed lateral bumps): each wheel of ws1 rests on tread and flange
-    root at once (both normal forces > 0) and the two contacts' vertical components add up to the static
-    wheel load within 0.5 % (measured 0.03 %). The step is 5e-5 s: at the default 1e-4 s the explicit model
-    vibrates in this contact (README, Known behaviour)."""
+@pytest.mark.parametrize("moved_in", [0.0051, 0.0055])
+def test_two_point_contact_at_rest_carries_the_wheel_load_between_tread_and_flange_root(moved_in):
+    """Both rails moved in by 5.1 or 5.5 mm (two signed lateral bumps): each wheel of ws1 rests on tread and
+    flange root at once (both normal forces > 0; the flange root carries ~13.5 and ~34 kN of Q) and the two
+    contacts' vertical components add up to the static wheel load within 0.5 % (measured 0.03 and 0.04 %)
+    at the default 1e-4 s, at rest. Before the two zones' lateral creep was solved together with the rail
+    (creep.lateral_creep_implicit) the explicit model vibrated here: +4.6 % and −7.5 % at 1e-4 s, the
+    5.5 mm case right only at 1.25e-5 s (README, Known behaviour)."""
     import warnings
     from vehicle_track_fmu import Simulator, load_scenario
-    bumps = ('irregularity.defects=[{kind="lateral-bump", x=10.0, length=50.0, depth=0.0051, rail="left"}, '
-             '{kind="lateral-bump", x=10.0, length=50.0, depth=-0.0051, rail="right"}]')
+    bumps = (f'irregularity.defects=[{{kind="lateral-bump", x=10.0, length=50.0, depth={moved_in}, rail="left"}}, '
+             f'{{kind="lateral-bump", x=10.0, length=50.0, depth={-moved_in}, rail="right"}}]')
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")                      # standstill: the creep floor's warning
         sim = Simulator(load_scenario("default", ['irregularity.spectrum="none"', "distance_m=1", "speed_kmh=0",
-                                                  "start_x=35.0", bumps, 'contact_model="hertz"', "dt=5e-5"]))
+                                                  "start_x=35.0", bumps, 'contact_model="hertz"', "dt=1e-4"]))
     Q0 = sim.model.static_load[0] if np.ndim(sim.model.static_load) else sim.model.static_load
     sim.advance_to(0.6)
     o = sim.outputs()
@@ -57,6 +60,10 @@ def test_two_point_contact_at_rest_carries_the_wheel_load_between_tread_and_flan
     assert o["ws1.L.two_point"] == 1.0 and o["ws1.R.two_point"] == 1.0
     assert o["ws1.L.Q"] + o["ws1.R.Q"] == pytest.approx(2 * Q0, rel=5e-3)
     assert N[0] > 0 and abs(sim.model.qdd[sim.model.ws_dofs[1]]) < 0.01     # at rest, not vibrating
-    # the second contact's own outputs: the flange root's share of Q, its angle and place on the head
-    assert 0 < o["ws1.L.Q2"] < o["ws1.L.Q"] - o["ws1.L.Q2"] and o["ws1.L.delta2"] > 0.25
-    assert o["ws1.L.s_rail2"] > o["ws1.L.s_rail"] + 0.005           # nearer the gauge corner than the tread's
+    # the second contact's own outputs: its share of Q, angle and place on the head (at 5.1 mm the flange
+    # root carries the smaller share, at 5.5 mm the tread)
+    tread_second = moved_in > 0.0053
+    assert 0 < o["ws1.L.Q2"] < o["ws1.L.Q"] - o["ws1.L.Q2"]
+    assert (o["ws1.L.delta2"] < 0.25) if tread_second else (o["ws1.L.delta2"] > 0.25)
+    gauge_side = o["ws1.L.s_rail2"] > o["ws1.L.s_rail"] + 0.005    # nearer the gauge corner than the other
+    assert gauge_side != tread_second

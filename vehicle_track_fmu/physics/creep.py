@@ -218,6 +218,8 @@ def fastsim_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, G, frictio
     return Fx, Fy, Mz
 
 
+TWO_POINT_SWEEPS = 200       # block Gauss–Seidel sweeps over a two-point wheel's zones (lateral_creep_implicit)
+
 # creep laws of the per-contact solves
 LAW_KALKER, LAW_KALKER_SHE, LAW_FASTSIM_PARABOLIC, LAW_FASTSIM_ELLIPTIC = range(4)
 LAW_CODES = {"kalker-linear": LAW_KALKER, "kalker-she": LAW_KALKER_SHE, "fastsim-parabolic": LAW_FASTSIM_PARABOLIC,
@@ -238,8 +240,44 @@ def creep_forces_contact(law, xi, eta, spin, a, b, normal_force, C11, C22, C23, 
 
 
 @kernel
+def _lateral_root(law, x, s, N, ai, bi, c11, c22, c23, c33, G, friction, n_cells, e0, m, newton_iterations,
+                  bracket_iterations):
+    """The root F of F = law(e0 + m F) for one contact (see lateral_creep_implicit)."""
+    bound = friction * N * (1.0 + 1e-9) + 1e-6
+    F = creep_forces_contact(law, x, e0, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells, n_cells)[1]
+    for _ in range(newton_iterations):
+        r = creep_forces_contact(law, x, e0 + m * F, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells,
+                                 n_cells)
+        step = (F - r[1]) / (1.0 + m * r[3])
+        F -= step
+        if abs(step) <= 1e-4 * bound:          # quadratic convergence: the error left is ~1e-6 of this
+            return F
+    tol = 1e-7 * bound + 1e-6
+    lo, hi = -bound, bound
+    g_lo = lo - creep_forces_contact(law, x, e0 + m * lo, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells,
+                                     n_cells)[1]
+    g_hi = hi - creep_forces_contact(law, x, e0 + m * hi, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells,
+                                     n_cells)[1]
+    F = hi
+    for _ in range(bracket_iterations):
+        den = g_hi - g_lo
+        c = hi - g_hi * (hi - lo) / den if den != 0.0 else 0.5 * (lo + hi)
+        g_c = c - creep_forces_contact(law, x, e0 + m * c, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells,
+                                       n_cells)[1]
+        if g_c * g_hi > 0.0:                    # root between lo and c: Illinois halves the kept end
+            g_lo *= 0.5
+        else:
+            lo, g_lo = hi, g_hi
+        hi, g_hi = c, g_c
+        F = hi
+        if abs(g_hi) <= tol:
+            break
+    return F
+
+
+@kernel
 def lateral_creep_implicit(law, xi, spin, normal_force, a, b, C11, C22, C23, C33, G, friction, n_cells,
-                           eta0, mobility, newton_iterations, bracket_iterations):
+                           eta0, mobility, newton_iterations, bracket_iterations, mobility_cross):
     """Solve Fη = law(η0 + m Fη) per contact (the rail's creep damping taken implicitly).
 
     ``mobility`` m [1/N] maps the creep force to the lateral creepage it induces through the rail's
@@ -249,49 +287,49 @@ def lateral_creep_implicit(law, xi, spin, normal_force, a, b, C11, C22, C23, C33
     approximate — and then the root is bracketed in [−μN, μN] and found by the Illinois variant of
     regula falsi (Dowell & Jarratt, BIT 11 (1971) 168–174). ``law``: LAW_CODES; FASTSIM on n_cells²
     cells. Arrays of one shape over the contacts; returns (Fξ, Fη, Ms, η) at the solution.
+
+    ``mobility_cross`` (n_w,), for arrays (n_w, 2) of two zones per wheel on one rail element (else an
+    empty array): the creepage each zone's force induces at the other's, m01. Where both zones carry load
+    (two-point contact) their equations are coupled, ηz = η0z + mzz Fz + m01 Fz', and solved together:
+    the scalar roots with the other zone's force, alternately (block Gauss–Seidel; it converges,
+    m01² < m00 m11), until neither force changes by more than 1e-6 μN. Left explicit, the coupling made
+    the Hertz model vibrate in two-point contact at low speed (creepage per force ∝ 1/V).
     """
     shape = eta0.shape
-    Fxi, Feta, Ms, eta = np.zeros(shape), np.zeros(shape), np.zeros(shape), eta0.copy()
-    for i in np.ndindex(shape):
-        N = normal_force[i]
-        if N <= 0.0:
+    n = eta0.size
+    xs, ss, Ns, As, Bs = xi.ravel(), spin.ravel(), normal_force.ravel(), a.ravel(), b.ravel()
+    c11, c22, c23, c33 = C11.ravel(), C22.ravel(), C23.ravel(), C33.ravel()
+    e0, m = eta0.ravel(), mobility.ravel()
+    Fxi, Feta, Ms, eta = np.zeros(n), np.zeros(n), np.zeros(n), e0.copy()
+    for j in range(n):
+        if Ns[j] > 0.0:
+            Feta[j] = _lateral_root(law, xs[j], ss[j], Ns[j], As[j], Bs[j], c11[j], c22[j], c23[j], c33[j], G,
+                                    friction, n_cells, e0[j], m[j], newton_iterations, bracket_iterations)
+    coupled = mobility_cross.size > 0 and n == 2 * mobility_cross.size     # arrays (n_w, 2)
+    cross = np.zeros(n)                          # the other zone's force × m01, where both are loaded
+    for w in range(mobility_cross.size if coupled else 0):
+        mc = mobility_cross[w]
+        if Ns[2 * w] <= 0.0 or Ns[2 * w + 1] <= 0.0 or mc == 0.0:
             continue
-        ai, bi, c11, c22, c23, c33 = a[i], b[i], C11[i], C22[i], C23[i], C33[i]
-        x, s, e0, m = xi[i], spin[i], eta0[i], mobility[i]
-
-        def lateral(e):                        # (Fη, kη) at creepage e
-            r = creep_forces_contact(law, x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells, n_cells)
-            return r[1], r[3]
-
-        bound = friction * N * (1.0 + 1e-9) + 1e-6
-        F = lateral(e0)[0]
-        converged = False
-        for _ in range(newton_iterations):
-            Fy, k = lateral(e0 + m * F)
-            step = (F - Fy) / (1.0 + m * k)
-            F -= step
-            if abs(step) <= 1e-4 * bound:      # quadratic convergence: the error left is ~1e-6 of this
-                converged = True
+        tol = 1e-6 * friction * min(Ns[2 * w], Ns[2 * w + 1]) + 1e-6
+        for _ in range(TWO_POINT_SWEEPS):
+            change = 0.0
+            for z in range(2):
+                j, o = 2 * w + z, 2 * w + 1 - z
+                cross[j] = mc * Feta[o]
+                F = _lateral_root(law, xs[j], ss[j], Ns[j], As[j], Bs[j], c11[j], c22[j], c23[j], c33[j], G,
+                                  friction, n_cells, e0[j] + cross[j], m[j], newton_iterations, bracket_iterations)
+                change = max(change, abs(F - Feta[j]))
+                Feta[j] = F
+            if change <= tol:
                 break
-        if not converged:
-            tol = 1e-7 * bound + 1e-6
-            lo, hi = -bound, bound
-            g_lo = lo - lateral(e0 + m * lo)[0]
-            g_hi = hi - lateral(e0 + m * hi)[0]
-            F = hi
-            for _ in range(bracket_iterations):
-                den = g_hi - g_lo
-                c = hi - g_hi * (hi - lo) / den if den != 0.0 else 0.5 * (lo + hi)
-                g_c = c - lateral(e0 + m * c)[0]
-                if g_c * g_hi > 0.0:            # root between lo and c: Illinois halves the kept end
-                    g_lo *= 0.5
-                else:
-                    lo, g_lo = hi, g_hi
-                hi, g_hi = c, g_c
-                F = hi
-                if abs(g_hi) <= tol:
-                    break
-        e = e0 + m * F
-        r = creep_forces_contact(law, x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells, n_cells)
-        Fxi[i], Feta[i], Ms[i], eta[i] = r[0], F, r[2], e
-    return Fxi, Feta, Ms, eta
+        for z in range(2):
+            cross[2 * w + z] = mc * Feta[2 * w + 1 - z]
+    for j in range(n):
+        if Ns[j] <= 0.0:
+            continue
+        e = e0[j] + cross[j] + m[j] * Feta[j]
+        r = creep_forces_contact(law, xs[j], e, ss[j], As[j], Bs[j], Ns[j], c11[j], c22[j], c23[j], c33[j], G,
+                                 friction, n_cells, n_cells)
+        Fxi[j], Ms[j], eta[j] = r[0], r[2], e
+    return Fxi.reshape(shape), Feta.reshape(shape), Ms.reshape(shape), eta.reshape(shape)

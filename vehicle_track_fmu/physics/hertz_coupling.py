@@ -188,12 +188,12 @@ class HertzCoupledModel(VehicleTrackSystem):
         u_star = ga.solve(ga.rhs(self.u, self.v, self.acc, load))
         etype = self.rail_index * tr.epb + ((idx[:, 0] % tr.block) % tr.rail_block) // NODE_DOF
         V = self.V_creep
-        B, mobility, eta0 = _rail_tangent_response(
+        B, mobility, eta0, mobility_cross = _rail_tangent_response(
             geo.delta, dy, Nw, Nv, Nphi, self.sc.track.head_height, self.G_cc_stack, etype,
             u_star[idx], u_hat, v_tilde, v_pred, f.eta, (1 - ga.af) * gdc, gdc, V)
         f.Fxi, f.Feta, f.Ms, f.eta = self.creep.lateral_implicit(
             f.xi, f.spin, f.N, f.a, f.b, geo.const_tuple, eta0, mobility,
-            self.NEWTON_ITERATIONS, self.CREEP_ITERATIONS)
+            self.NEWTON_ITERATIONS, self.CREEP_ITERATIONS, mobility_cross)
         # the rail takes −Fη along t: local correction of the solution and of the load vector
         row0 = (idx[:, 0] // tr.block) * tr.block + self.G_row0
         u1 = _apply_rail_creep(u_star, load, f.Feta, B, self.G_local_stack, etype, row0, idx, 1 - ga.af)
@@ -233,12 +233,14 @@ def _rail_tangent_response(delta, dy, Nw, Nv, Nphi, head_height, G_cc_stack, ety
     point along t = (0, σ cos δ, sin δ) (head lateral v + h φ, contact vertical w + Δy φ). The rail head
     velocity after the step is affine in the creep force Fη on it: v_t = v_t* − m Fη with
     m = (1 − αf) γΔt c0 · bᵀ K_eff⁻¹ b (element block of K_eff⁻¹); η = η0 + (m / V) Fη with
-    η0 = η_pred + (v_t,pred − v_t*) / V. Returns (b, m / V, η0).
+    η0 = η_pred + (v_t,pred − v_t*) / V; with two zones on the element, the creepage one zone's force
+    induces at the other, (1 − αf) γΔt c0 · b0ᵀ K_eff⁻¹ b1 / V. Returns (b, m / V, η0, that (n_w,)).
     """
     n_w, n_z = delta.shape
     n_d = Nw.shape[1]
     B = np.empty((n_w, n_z, n_d))
     mobility, eta0 = np.empty((n_w, n_z)), np.empty((n_w, n_z))
+    cross = np.zeros(n_w)
     for w in range(n_w):
         G = G_cc_stack[etype[w]]
         for z in range(n_z):
@@ -257,7 +259,13 @@ def _rail_tangent_response(delta, dy, Nw, Nv, Nphi, head_height, G_cc_stack, ety
                 vt_pred += B[w, z, k] * v_pred[w, k]
             mobility[w, z] = mobility_factor * S / V
             eta0[w, z] = eta_pred[w, z] + (vt_pred - vt_star) / V
-    return B, mobility, eta0
+        if n_z == 2:
+            S01 = 0.0
+            for k in range(n_d):
+                for j in range(n_d):
+                    S01 += B[w, 0, k] * G[k, j] * B[w, 1, j]
+            cross[w] = mobility_factor * S01 / V
+    return B, mobility, eta0, cross
 
 
 @kernel

@@ -57,19 +57,21 @@ class CreepModel:
     FASTSIM_CELLS = 16          # FASTSIM's strips and cells per strip in the dynamic models
 
     def lateral_implicit(self, xi, spin, N, a, b, coeffs, eta0, mobility, newton_iterations=3,
-                         bracket_iterations=12):
+                         bracket_iterations=12, mobility_cross=None):
         """Creep forces with the lateral creepage implicit: Fη = law(η0 + m Fη) per contact.
 
         ``m`` [1/N] (``mobility``) is the lateral creepage that a unit creep force induces through the
         rail's response within the step. A compiled solve per contact (:func:`creep.lateral_creep_implicit`):
-        Newton for Kalker/SHE, the bracketing Illinois iteration for FASTSIM (no derivative). Returns
+        Newton for Kalker/SHE, the bracketing Illinois iteration for FASTSIM (no derivative); with
+        ``mobility_cross`` (n_w,) for arrays (n_w, 2), a wheel's two loaded zones solved together. Returns
         (Fξ, Fη, Ms, η).
         """
         C11, C22, C23, C33 = coeffs
         fastsim_law = self.law.startswith("fastsim")
         return lateral_creep_implicit(LAW_CODES[self.law], xi, spin, N, a, b, C11, C22, C23, C33, self.shear_modulus,
                                       self.friction, self.FASTSIM_CELLS, eta0, mobility,
-                                      0 if fastsim_law else newton_iterations, bracket_iterations)
+                                      0 if fastsim_law else newton_iterations, bracket_iterations,
+                                      np.zeros(0) if mobility_cross is None else mobility_cross)
 
 
 @dataclass
