@@ -667,6 +667,7 @@ def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_
     sliding = sliding0.copy()
     direction = direction0.copy()
     turns = np.zeros(n_c, np.int64)            # direction updates of each sliding contact in this step
+    N_lin_c = N_lin.ravel()                    # per contact (16,), as λ
     opening_only = False
     fallback = False
     lam = np.zeros((n_c, 4))
@@ -707,7 +708,7 @@ def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_
         if first < 0:
             for c in range(n_c):
                 if active[c] and sliding[c] and turns[c] < MAX_SLIDING_TURNS:
-                    f_x, f_t = _law_force_after_step(c, D, nu_pred, rel, P, lam[c, N] / N_lin.ravel()[c])
+                    f_x, f_t = _law_force_after_step(c, D, nu_pred, rel, P, lam[c, N] / N_lin_c[c])
                     f_abs = math.hypot(f_x, f_t)
                     along = direction[c, 0] * f_x + direction[c, 1] * f_t
                     if f_abs > 0.0 and along < SLIDING_DIRECTION_COS * f_abs:
