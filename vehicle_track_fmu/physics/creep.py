@@ -243,27 +243,28 @@ def creep_forces_contact(law, xi, eta, spin, a, b, normal_force, C11, C22, C23, 
 def _lateral_root(law, x, s, N, ai, bi, c11, c22, c23, c33, G, friction, n_cells, e0, m, newton_iterations,
                   bracket_iterations):
     """The root F of F = law(e0 + m F) for one contact (see lateral_creep_implicit)."""
+
+    def lateral(e):                            # (Fη, kη) at creepage e
+        r = creep_forces_contact(law, x, e, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells, n_cells)
+        return r[1], r[3]
+
     bound = friction * N * (1.0 + 1e-9) + 1e-6
-    F = creep_forces_contact(law, x, e0, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells, n_cells)[1]
+    F = lateral(e0)[0]
     for _ in range(newton_iterations):
-        r = creep_forces_contact(law, x, e0 + m * F, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells,
-                                 n_cells)
-        step = (F - r[1]) / (1.0 + m * r[3])
+        Fy, k = lateral(e0 + m * F)
+        step = (F - Fy) / (1.0 + m * k)
         F -= step
         if abs(step) <= 1e-4 * bound:          # quadratic convergence: the error left is ~1e-6 of this
             return F
     tol = 1e-7 * bound + 1e-6
     lo, hi = -bound, bound
-    g_lo = lo - creep_forces_contact(law, x, e0 + m * lo, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells,
-                                     n_cells)[1]
-    g_hi = hi - creep_forces_contact(law, x, e0 + m * hi, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells,
-                                     n_cells)[1]
+    g_lo = lo - lateral(e0 + m * lo)[0]
+    g_hi = hi - lateral(e0 + m * hi)[0]
     F = hi
     for _ in range(bracket_iterations):
         den = g_hi - g_lo
         c = hi - g_hi * (hi - lo) / den if den != 0.0 else 0.5 * (lo + hi)
-        g_c = c - creep_forces_contact(law, x, e0 + m * c, s, ai, bi, N, c11, c22, c23, c33, G, friction, n_cells,
-                                       n_cells)[1]
+        g_c = c - lateral(e0 + m * c)[0]
         if g_c * g_hi > 0.0:                    # root between lo and c: Illinois halves the kept end
             g_lo *= 0.5
         else:
