@@ -45,7 +45,7 @@ def test_centred_wheelset_contacts_tread_near_tape_circle(table):
     assert -6e-3 < pts.e_wheel[0, 0] < 0
     assert 0.018 < pts.delta[0, 0] < 0.032
     assert abs(pts.radius[0, 0] - 0.43) < 1e-4
-    assert pts.gap[0, 1] > 1e-3                                    # flange far from contact
+    assert pts.gap[0, 1:].min() > 1e-3                             # flange root and face far from contact
 
 
 def test_left_and_right_are_mirror_images(geometry):
@@ -62,8 +62,8 @@ def test_contact_jumps_to_flange_with_outward_shift(table):
     # S1002/UIC60 1:40 at 1435/1360 mm: flange-root contact from ≈ 5 mm, full flange (≈ 70°) by ≈ 7 mm
     assert 0.004 < jump < 0.007
     pts, _ = table.lookup(np.array([-0.0075]))
-    assert pts.gap[0, 1] < pts.gap[0, 0]
-    assert np.degrees(pts.delta[0, 1]) == pytest.approx(70, abs=5)
+    assert pts.gap[0, 2] < min(pts.gap[0, 0], pts.gap[0, 1])       # the flange face carries the contact
+    assert np.degrees(pts.delta[0, 2]) == pytest.approx(70, abs=5)
 
 
 def test_search_matches_table_and_sees_perturbation(geometry, table):
@@ -87,7 +87,7 @@ def test_roll_and_yaw_change_the_contact(geometry):
     rolled = geometry.search(np.zeros(1), phi=np.array([2e-3]))
     assert rolled.gap[0, 0] > base.gap[0, 0]                      # the inner side going down lifts this wheel
     yawed = geometry.search(np.array([-0.008]), psi=np.array([5e-3]))
-    assert abs(yawed.x_lead[0, 1]) > 1e-3                         # flange contact leads/lags the axle (mm)
+    assert abs(yawed.x_lead[0, 2]) > 1e-3                         # flange contact leads/lags the axle (mm)
 
 
 def test_conical_profile_geometry():
@@ -177,7 +177,7 @@ def test_the_tables_trace_line_follows_the_yawed_search(geometry, table, roll):
     line (an independent evaluation): a fine scan through tread, flange root and flange (de = −9…+3 mm,
     0.05 mm), yaw ±2 and ±5 mrad. Where the flange carries the contact, x_c is millimetres (the spin term
     of a yawed flange contact, ψ / cos δ); a table without it put every contact under the axle."""
-    from vehicle_track_fmu.physics.contact_geometry import OFF_RAIL_GAP, trace_line
+    from vehicle_track_fmu.physics.contact_geometry import N_ZONES, OFF_RAIL_GAP, trace_line
     de = np.round(np.arange(-9.0, 3.00001, 0.05), 2) * 1e-3
     n = de.size
     flange_lead = 0.0
@@ -186,23 +186,108 @@ def test_the_tables_trace_line_follows_the_yawed_search(geometry, table, roll):
         unyawed = geometry.search(de, rolls)
         yawed = geometry.search(de, rolls, yaws)
         x_lead, gap = trace_line(unyawed.gap, unyawed.delta, unyawed.radius, rolls, yaws)
-        for z in (0, 1):
+        for z in range(N_ZONES):
             closed = (unyawed.gap[:, z] < OFF_RAIL_GAP) & (yawed.gap[:, z] < OFF_RAIL_GAP)
             # the same contact point (yaw moves it by ≤ 0.07 mm here; a jump between minima is not it)
             same = closed & (np.abs(yawed.e_wheel[:, z] - unyawed.e_wheel[:, z]) < 2e-4)
             assert same.sum() > 0.9 * closed.sum()
+            # within 0.5 mm of a zone's split the zone's local minimum is just born (the flange face at
+            # de = −6.6 mm, unrolled: 4.7 µm above the root's) and shallow, so the yaw moves it along the
+            # profile, which the trace line leaves out: there x_c within 8.1 %, the gap's fall 3.2 of 35.7 µm
+            splits = np.array([geometry.e_split, geometry.e_face])
+            near_split = (np.abs(unyawed.e_wheel[same, z][:, None] - splits[None, :]) < 5e-4).any(axis=1)
             ref = yawed.x_lead[same, z]
             rel = np.abs(x_lead[same, z] - ref) / np.abs(ref)
             # the search takes x_c at the profile grid point of the minimum (0.1 mm steps, quantised where
             # the flange's slope changes fast): measured median 0.2–0.4 %, largest 5.5 % (flange, 5 mrad)
-            assert np.median(rel) < 0.01 and rel.max() < 0.06, (psi, z)
+            assert np.median(rel) < 0.01 and rel[~near_split].max() < 0.06, (psi, z)
+            assert (rel[near_split] < 0.12).all(), (psi, z)
             drop, drop_ref = unyawed.gap[same, z] - gap[same, z], unyawed.gap[same, z] - yawed.gap[same, z]
             # measured: within 2.4 µm of a 43 µm drop (5 mrad on the flange)
-            assert (np.abs(drop - drop_ref) <= 0.07 * np.abs(drop_ref) + 5e-8).all(), (psi, z)
-            if z == 1:
+            err = np.abs(drop - drop_ref)
+            assert (err[~near_split] <= 0.07 * np.abs(drop_ref[~near_split]) + 5e-8).all(), (psi, z)
+            assert (err[near_split] <= 0.12 * np.abs(drop_ref[near_split]) + 5e-8).all(), (psi, z)
+            if z >= 1:
                 flange_lead = max(flange_lead, np.abs(ref).max())
     assert flange_lead > 5e-3                     # the flange's contact leads the axle by > 5 mm at 5 mrad
     # and the table path reads it: the same trace line on the table's contacts
     tab, _ = table.lookup(de - geometry.R0 * roll, np.full(n, roll))
     x_tab, _ = trace_line(tab.gap, tab.delta, tab.radius, np.full(n, roll), np.full(n, 5e-3))
     assert np.abs(x_tab).max() > 5e-3
+
+
+def _raw_gaps(geometry, de, roll=0.0):
+    """The gap of every wheel-profile point of unyawed wheels rolled by ``roll`` (n, m), straight from the
+    profiles (the search's first stage, before any zone is chosen)."""
+    n = de.size
+    zero = np.zeros(n)
+    gap, _, _ = geometry._gaps(de + geometry.R0 * roll, np.full(n, roll), zero, np.zeros((1, 1)), zero, zero, False)
+    return gap
+
+
+TWO_TREAD_MINIMA = pytest.mark.xfail(strict=True, reason=(
+    "not built: S1002/UIC60 1:40 has two tread minima 1–20 µm apart at shifts −0.5…+0.3 mm (e ≈ −4…+1 and "
+    "+7…+8.5 mm); one tread zone reports the deeper only (issue 12, multi-point contact on the tread)"))
+
+
+@pytest.mark.parametrize("part", ["flange", pytest.param("tread", marks=TWO_TREAD_MINIMA)])
+@pytest.mark.parametrize("roll", [0.0, 0.003])
+def test_every_separate_local_minimum_near_contact_is_a_contact(geometry, roll, part):
+    """Multi-point contact (issue 12): each separate local minimum of a wheel's gap function that comes
+    within 0.1 mm of its closest point is reported by a zone — at its place (0.2 mm) and with its gap
+    (the zone's parabola refinement can only lower it, within the parabola's bound). Checked on the raw
+    gaps of every profile point over a fine scan of shifts, independent of the zones, for the minima on
+    the flange (beyond the tread's split) and on the tread. With one zone for the flange root and face, the
+    face's minimum (δ ≈ 1.18 rad) went unreported at −6.60…−6.65 mm while the root's carried (δ ≈ 0.7)."""
+    from vehicle_track_fmu.physics.contact_geometry import OFF_RAIL_GAP
+    de = np.round(np.arange(-9.0, 3.00001, 0.01), 2) * 1e-3
+    raw = _raw_gaps(geometry, de, roll)
+    pts = geometry.search(de + geometry.R0 * roll, np.full(de.size, roll))
+    step = geometry.step
+    ew = geometry.ew
+    two_minima = 0
+    for a in range(de.size):
+        g = raw[a]
+        inner = (g[1:-1] < g[:-2]) & (g[1:-1] <= g[2:]) & (g[1:-1] < OFF_RAIL_GAP)
+        k = np.where(inner)[0] + 1
+        k = k[g[k] <= g.min() + 1e-4]
+        k = k[ew[k] > geometry.e_split] if part == "flange" else k[ew[k] <= geometry.e_split]
+        # separate minima: more than 1 mm apart along the profile (a flat bottom's twin points are one)
+        keep = [k[0]] if k.size else []
+        for j in k[1:]:
+            if ew[j] - ew[keep[-1]] > 1e-3:
+                keep.append(j)
+            elif g[j] < g[keep[-1]]:
+                keep[-1] = j
+        two_minima += len(keep) > 1
+        for j in keep:
+            near = np.abs(pts.e_wheel[a] - ew[j]) < 2e-4 + step
+            assert near.any(), (de[a], ew[j])
+            z = np.where(near)[0][np.argmin(np.abs(pts.gap[a, near] - g[j]))]
+            # a parabola through the grid minimum and its two neighbours has its vertex within half a step
+            # and at most c/8 below the minimum (c = g₋ + g₊ − 2 g₀; ≈ 3 µm on the flange face against the
+            # gauge corner): the zone's refined gap lies there
+            c = g[j - 1] + g[j + 1] - 2 * g[j]
+            assert g[j] - c / 8 - 1e-9 <= pts.gap[a, z] <= g[j] + 1e-9, (de[a], ew[j], z, pts.gap[a, z] - g[j])
+    assert two_minima >= 1 or part == "tread"    # the scan does hit the root/face exchange (a band of ~0.01 mm)
+
+
+@pytest.mark.parametrize("roll", [0.0, 0.0017, -0.004])
+def test_a_table_zone_never_lies_below_its_profile_points(geometry, table, roll):
+    """No spurious penetration from the table: a closed zone's interpolated gap is never below the lowest
+    raw gap of that zone's profile points at the same shift, beyond the parabola refinement of a zone's
+    minimum (≤ 3 µm, above) and the bilinear interpolation's error: measured ≤ 3.2 µm (the flange face).
+    Where a zone's minimum appears within a table cell, the table holds the closed corner's contact;
+    holding its gap constant too put the flange face 106–109 µm too deep (a Hertz contact pressed with a
+    penetration it did not have); it is carried along the contact's slope."""
+    from vehicle_track_fmu.physics.contact_geometry import OFF_RAIL_GAP
+    de = np.arange(-0.0095, 0.004, 2e-6)
+    tab, _ = table.lookup(de - geometry.R0 * roll, np.full(de.size, roll))
+    raw = _raw_gaps(geometry, de - geometry.R0 * roll, roll)
+    zf = geometry.zone_first
+    worst = 0.0
+    for z in range(zf.size - 1):
+        lowest = raw[:, zf[z]:zf[z + 1]].min(axis=1)
+        closed = tab.gap[:, z] < OFF_RAIL_GAP
+        worst = max(worst, (lowest[closed] - tab.gap[closed, z]).max())
+    assert worst < 5e-6, worst

@@ -64,15 +64,15 @@ def _model_creepages(c, rates):
                           yawd=np.full(n, rates["yawd"]), rail_w=zeros, rail_wd=zeros, rail_v=zeros, rail_vd=zeros,
                           rail_phi=zeros, rail_phid=zeros, speed=V)
     jac = contact_point_jacobian(pts.radius, arm_signed, pts.x_lead, roll, yaw)
-    xi, eta, spin = creepages(kin, jac, pts.delta, R0, np.zeros((n, 2)), 0.0, zeros, zeros)
+    xi, eta, spin = creepages(kin, jac, pts.delta, R0, np.zeros_like(pts.delta), 0.0, zeros, zeros)
     return xi, eta, spin, arm_signed
 
 
-@pytest.mark.parametrize("y_mm,zone", [(3.0, 0), (8.0, 1)], ids=["tread", "flange"])
+@pytest.mark.parametrize("y_mm,zone", [(3.0, 0), (8.0, 2)], ids=["tread", "flange"])
 def test_creepages_equal_the_relative_velocity_of_material_points(geometry, y_mm, zone):
     y = y_mm * 1e-3
     c = wheelset_contact(geometry, y, 2.4 * y)          # 2.4 mrad of yaw per mm of shift
-    assert c.zone[1] == zone                             # the right wheel at tread / flange contact
+    assert c.zone[1] == zone                             # the right wheel at tread / flange (face) contact
     xi, eta, spin, arm_signed = _model_creepages(c, RATES)
     for wheel in range(2):
         z = c.zone[wheel]
@@ -91,9 +91,9 @@ def test_lateral_creepage_of_a_yawed_wheelset_at_flange_contact_scales_as_yaw_ov
     still = dict(yd=0.0, zd=0.0, rolld=0.0, spind=0.0, yawd=0.0)
     for psi in (2e-3, 5e-3):
         c = wheelset_contact(geometry, 8e-3, psi)
-        assert c.zone[1] == 1
+        assert c.zone[1] == 2                            # the flange face
         _, eta, _, _ = _model_creepages(c, still)
-        d, r = c.points.delta[1, 1], c.points.radius[1, 1]
+        d, r = c.points.delta[1, 2], c.points.radius[1, 2]
         expected = (r / R0) * psi / np.cos(d)
-        assert abs(eta[1, 1]) == pytest.approx(expected, rel=0.02)
-        assert abs(eta[1, 1]) > 2.5 * psi * np.cos(d)        # not the ψ cos δ of a contact under the axle
+        assert abs(eta[1, 2]) == pytest.approx(expected, rel=0.02)
+        assert abs(eta[1, 2]) > 2.5 * psi * np.cos(d)        # not the ψ cos δ of a contact under the axle

@@ -5,6 +5,7 @@ import pytest
 
 from vehicle_track_fmu.config import load_scenario
 from vehicle_track_fmu.physics.constraint_coupling import N, T, X, ConstraintCoupledModel
+from vehicle_track_fmu.physics.contact_geometry import N_ZONES
 from vehicle_track_fmu.physics.vehicle import dof
 
 MU = 0.3
@@ -25,8 +26,8 @@ def _braked(law, torque, seconds=0.4):
     for _ in range(int(round(seconds / m.dt))):
         m.step()
         a, b = _tangential_and_normal(m)
-        ft.append(a[[0, 2]])                         # ws1.L, ws1.R tread zones
-        fn.append(b[[0, 2]])
+        ft.append(a[[0, N_ZONES]])                   # ws1.L, ws1.R tread zones
+        fn.append(b[[0, N_ZONES]])
     return np.array(ft), np.array(fn), m
 
 

@@ -10,19 +10,21 @@ from vehicle_track_fmu.physics.wheel_rail import SIGMA, WHEEL_OUTPUT_KEYS
 
 def _expected(model):
     f, geo, a_irr, _ = model._raw
-    main = np.where(f.N[:, 1] > f.N[:, 0], 1, 0)     # the zone with the larger normal force (tread on a tie)
+    main = np.argmax(f.N, axis=1)                   # the zone with the largest normal force (the first on a tie)
     rows = np.arange(f.N.shape[0])
+    others = np.where(np.arange(f.N.shape[1]) == main[:, None], -np.inf, f.N)
+    other = np.argmax(others, axis=1)               # the zone with the next largest
     Q = -f.fz.sum(1)
     Y = SIGMA * f.fy.sum(1)
     at_main = lambda a: a[rows, main]
-    second = f.N[rows, 1 - main] > 0                 # the other zone carries load too
-    at_second = lambda a: np.where(second, a[rows, 1 - main], 0.0)
+    second = f.N[rows, other] > 0                    # a second zone carries load too
+    at_second = lambda a: np.where(second, a[rows, other], 0.0)
     return {"Q2": at_second(-f.fz), "delta2": at_second(geo.delta), "s_rail2": at_second(geo.s_rail),"Q": Q, "Y": Y, "YQ": np.where(Q > 1.0, Y / np.where(Q > 1.0, Q, 1.0), 0.0),
             "dQQ": (model.static_load - Q) / model.static_load, "s_rail": at_main(geo.s_rail),
             "delta": at_main(geo.delta), "jump": (f.N.sum(1) <= 0).astype(float), "e_wheel": at_main(geo.e_wheel),
             "N": f.N.sum(1), "radius": at_main(geo.radius), "xi": at_main(f.xi), "eta": at_main(f.eta),
             "spin": at_main(f.spin), "Fx": f.Fxi.sum(1), "Fy": f.Feta.sum(1),
-            "two_point": ((f.N[:, 0] > 0) & (f.N[:, 1] > 0)).astype(float), "penetration": f.penetration.max(1),
+            "two_point": ((f.N > 0).sum(1) > 1).astype(float), "penetration": f.penetration.max(1),
             "a_irr": a_irr}
 
 
@@ -38,7 +40,7 @@ def test_per_wheel_outputs_are_their_definitions(overrides):
                                    err_msg=key)
     assert np.ptp(wheel["Q"]) > 1e3 and np.abs(wheel["a_irr"]).max() > 0    # not a trivial state
     H = sim.model.last["H"]
-    np.testing.assert_allclose(H, -sim.model._raw[0].fy.reshape(4, 2, 2).sum((1, 2)), rtol=1e-12)
+    np.testing.assert_allclose(H, -sim.model._raw[0].fy.reshape(4, 2, -1).sum((1, 2)), rtol=1e-12)
 
 
 def test_car_body_accelerations_above_the_bogies_follow_its_rigid_motion():

@@ -46,6 +46,7 @@ import time
 import numpy as np
 
 from .compiled import banded_right_hand_side, envelope_cholesky_solve, kernel
+from .contact_geometry import N_ZONES
 from ..config import Scenario
 from .coupled_system import ModelBreakdown, VehicleTrackSystem, _ellipse_axes, _rail_prediction, _table_contact
 from .creep import she_ratio
@@ -53,7 +54,7 @@ from .track import GeneralizedAlphaTrack, _newmark_rates, _shape_functions, gene
 from .vehicle import N_DOF
 from .wheel_rail import N_WHEELS, SIGMA, ContactForces, rail_point_row, resolve_forces
 
-N_CONTACTS = 2 * N_WHEELS           # per wheel: tread and flange zone
+N_CONTACTS = N_ZONES * N_WHEELS     # per wheel: tread, flange root, flange face
 X, T, N, S = range(4)               # interface directions: longitudinal, tangent, normal, spin
 CREEP = np.array([X, T, S])
 GAP_TOLERANCE = 1e-8                # m: an open contact closes when its gap would fall below −this
@@ -89,13 +90,13 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         n = self.track.n
         self.q, self.qd, self.qdd = np.zeros(N_DOF), np.zeros(N_DOF), np.zeros(N_DOF)
         self.u, self.v, self.acc = np.zeros(n), np.zeros(n), np.zeros(n)
-        self.lam = np.zeros((N_WHEELS, 2, 4))        # contact forces on the wheels at t_n
-        self.active = np.zeros((N_WHEELS, 2), bool)
+        self.lam = np.zeros((N_WHEELS, N_ZONES, 4))        # contact forces on the wheels at t_n
+        self.active = np.zeros((N_WHEELS, N_ZONES), bool)
         self.Fv_prev = np.zeros(N_DOF)
         self.s_hist = None                            # contact positions on the head at t_{n-1}, t_{n-2}
         self.active_set_passes = 0
         self.active_set_fallbacks = 0                 # steps where the active set needed the fallback
-        self._zeros8x2 = np.zeros((N_WHEELS, 2))        # no approach of rigid contacts
+        self._no_approach = np.zeros((N_WHEELS, N_ZONES))        # no approach of rigid contacts
         self._static_equilibrium()
 
     # ---- precomputation -----------------------------------------------------------------
@@ -178,7 +179,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
     def _fastsim_secant(self, nu, F_lin, D, xi, eta, spin, N_lag, a, b, const_tuple):
         """ν*, the FASTSIM forces at ν* and the secant stiffness D scaled by |F_FASTSIM| / |F_linear| (≤ 1)."""
         Fx, Fy, Mz = self.creep.forces(xi, eta, spin, N_lag, a, b, const_tuple)     # FASTSIM
-        F = np.empty((N_WHEELS, 2, 3))
+        F = np.empty((N_WHEELS, N_ZONES, 3))
         F[..., 0], F[..., 1], F[..., 2] = Fx, Fy, Mz
         F = F.reshape(N_CONTACTS, 3)
         lin = np.hypot(F_lin[:, 0], F_lin[:, 1])
@@ -282,15 +283,15 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         t3 = time.perf_counter() if prof else 0.0
         self.q, self.qd, self.qdd, self.Fv_prev = q1, qd1, qdd1, F1
         self.u, self.v, self.acc, ga.f_prev = u1, v1, a1, load
-        lam8 = lam.reshape(N_WHEELS, 2, 4)
+        lam8 = lam.reshape(N_WHEELS, N_ZONES, 4)
         self.lam = lam8
         self.active = lam8[:, :, N] > 0
         # outputs: forces, creepages at t_{n+1} (the linearisation's), contact ellipses at the new N
         if geo is None:
-            self.record_table(values, J, J_omega, contact, self._zeros8x2, rail,
+            self.record_table(values, J, J_omega, contact, self._no_approach, rail,
                               self._irregularity_acceleration(None, irr, None))
         else:
-            f = ContactForces(*contact, penetration=self._zeros8x2)
+            f = ContactForces(*contact, penetration=self._no_approach)
             self.record(f, geo, irr, rail, self._irregularity_acceleration(geo, irr, f))
         if prof:
             t4 = time.perf_counter()

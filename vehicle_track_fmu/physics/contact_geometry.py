@@ -5,15 +5,17 @@ One :class:`ContactGeometry` describes one side (left and right are mirror image
 rolled by ``phi`` (positive: the track-centre side of the wheelset goes down) and yawed by ``psi``, the
 search evaluates the vertical gap between the wheel's *trace line* and the rail surface at every wheel
 profile point at once (numpy, vectorised over points and over wheels) and returns, per contact zone
-(tread, flange), the point of minimum gap. The rail surface may be perturbed across its width,
+(tread, flange root, flange face), the point of minimum gap. The rail surface may be perturbed across its width,
 ``z_rail(s) - r(x_c, s)``, which is how 3-D irregularities enter (PHYSICS.md §3).
 
 Trace line (Wang 1984; Shabana et al., Railroad Vehicle Dynamics, 2008, ch. 3): on a yawed wheel the
 contact lies at the angle ``tan(theta) = -tan(delta) sin(psi)`` around the axle, not under the axle; it
 leads the axle by ``x = r sin(theta)`` and stands ``r (1 - cos(theta))`` higher.
 
-Two-point contact: tread and flange zones are searched separately; both are returned, and the normal
-contact law decides which carry load (Hertz: every zone with penetration; constraint: gap = 0).
+Multi-point contact: the zones are searched separately; all are returned, and the normal contact law
+decides which carry load (Hertz: every zone with penetration; constraint: gap = 0). The flange root and
+face are zones of their own: where the contact jumps between them the gap has two local minima of the
+same depth, and each must hold its own contact (one zone for both made a rigid contact alternate).
 """
 from __future__ import annotations
 
@@ -33,11 +35,17 @@ FLANGE_SLOPE = 0.2        # wheel profile slope above which a point belongs to t
 #                           e = 23.7 mm, inside the stretch no contact reaches (the tread contact jumps from
 #                           e ≈ 19 to the flange root at 28.3 mm); at 0.3 the split (28.55 mm) lay inside the
 #                           flange root's contacts, whose minimum then flipped between the zones
+FACE_SLOPE = 2.0          # wheel profile slope above which a flange point belongs to the flange face: on S1002
+#                           at e = 37.9 mm (δ 1.11 rad), between the flange root's last contacts (δ ≤ 0.93 rad,
+#                           e ≈ 36.7 mm, at a roll of 20 mrad; ≤ 0.72 rad unrolled) and the face's first
+#                           (δ ≥ 1.18 rad): the contact jumps from root to face at a shift of 6.6–6.7 mm.
+#                           One zone for both made a rigid contact alternate between them step by step
+N_ZONES = 3               # contact zones per wheel: tread, flange root, flange face
 
 
 @dataclass
 class ContactPoints:
-    """Per wheel and zone (arrays shape (n, 2): zone 0 = tread, 1 = flange)."""
+    """Per wheel and zone (arrays shape (n, N_ZONES): zone 0 = tread, 1 = flange root, 2 = flange face)."""
     gap: np.ndarray          # vertical gap between wheel and rail surface, m (< 0: overlap)
     e_wheel: np.ndarray      # contact position on the wheel, from the tape circle, + towards flange, m
     s_rail: np.ndarray       # contact position on the rail head, from the profile origin, + gauge side, m
@@ -87,10 +95,14 @@ class ContactGeometry:
         self.zr, self.dzr = zr, dzr
         self.kr = kappa_r
         self.n_rail = zr.size
-        # flange zone: wheel points inwards of the first point steeper than FLANGE_SLOPE
+        # zones (ew ascending): the tread up to the first point steeper than FLANGE_SLOPE, the flange root up
+        # to the first steeper than FACE_SLOPE, the flange face beyond (a zone may be empty: a cone's root)
         inner = (ew > 0) & (dzw > FLANGE_SLOPE)
         self.e_split = ew[np.argmax(inner)] if inner.any() else ew[-1] + 1.0
-        self.flange_first = int(np.count_nonzero(ew <= self.e_split))   # ew ascending: tread, then flange
+        face = (ew > self.e_split) & (dzw > FACE_SLOPE)
+        self.e_face = ew[np.argmax(face)] if face.any() else ew[-1] + 1.0
+        self.zone_first = np.array([0, np.count_nonzero(ew <= self.e_split), np.count_nonzero(ew <= self.e_face),
+                                    ew.size], dtype=np.int64)
         self.gap_ref = 0.0
         self.gap_ref = float(self.search(np.zeros(1)).gap.min()) if gap_ref is None else float(gap_ref)
 
@@ -138,9 +150,9 @@ class ContactGeometry:
                                 self.dzw, self.R0, self.b0, self.er0, self.step, self.zr, self.dzr, self.gap_ref)
 
     def _minima(self, gap, e_tape, sin_theta, perturbed) -> ContactPoints:
-        """The point of minimum gap in each zone (tread, flange), refined by a parabola through its
-        neighbours, with the geometry there (see :func:`_zone_minima`)."""
-        v = _zone_minima(gap, e_tape, sin_theta, perturbed, self.flange_first, self.ew, self.zw, self.dzw, self.kw,
+        """The point of minimum gap in each zone (tread, flange root, flange face), refined by a parabola
+        through its neighbours, with the geometry there (see :func:`_zone_minima`)."""
+        v = _zone_minima(gap, e_tape, sin_theta, perturbed, self.zone_first, self.ew, self.zw, self.dzw, self.kw,
                          self.dzr, self.kr, self.step, self.er0, self.rail_shift, self.b0, self.R0)
         return ContactPoints(*v)
 
@@ -174,7 +186,7 @@ class ContactTable:
         self.roll0, self.roll_step = float(self.roll[0]), roll_step
         self.names = tuple(ContactPoints.__dataclass_fields__)
         self.n_geo = len(self.names)
-        self._gap_arm = self.names.index("gap"), self.names.index("arm")
+        self._gap_arm = self.names.index("gap"), self.names.index("arm"), self.names.index("delta")
         self.has_constants = constants is not None
         if stack is None:
             rolled = geometry.search_rolled(self.de, self.roll)             # (n_roll) × (n_de, zone)
@@ -204,7 +216,7 @@ class ContactTable:
         """Smallest outward shift |de| [m] at which the flange zone becomes the closest contact (no roll)."""
         gap = self.fields["gap"]
         outward = self.de <= 0
-        jump = outward & (gap[:, 1] < gap[:, 0])
+        jump = outward & (gap[:, 1:].min(axis=1) < gap[:, 0])
         return float(-self.de[jump].max()) if jump.any() else float("inf")
 
 
@@ -220,11 +232,27 @@ def _row_weights(closed0, closed1, w):
 
 
 @kernel
-def _interpolate_table(stack, de0, step, roll0, roll_step, de, roll, gap_field, arm_field):
+def _one_corner_gap_shift(closed0, closed1, w, step, delta0, delta1):
+    """The gap's change [m] from a row's only closed de corner to the point at weight w between them,
+    along the contact's slope tan δ (0 where both corners or neither have a contact)."""
+    if closed0 and not closed1:
+        return w * step * math.tan(delta0)
+    if closed1 and not closed0:
+        return (w - 1.0) * step * math.tan(delta1)
+    return 0.0
+
+
+@kernel
+def _interpolate_table(stack, de0, step, roll0, roll_step, de, roll, gap_field, arm_field, delta_field):
     """Bilinear interpolation of the table stack (n_roll, n_de, field, zone) at (de, roll) (m,), clamped
     to the table, the gap extended by arm × (roll beyond the range); per zone over the corners where the
     zone has a contact (weights renormalised), over all four where it has none; returns (field, m, zone)
-    so that each field is a contiguous (m, zone) array."""
+    so that each field is a contiguous (m, zone) array.
+
+    Where a row has a contact at one de corner only (the zone's local minimum appears or vanishes within
+    the cell), the fields are the closed corner's, but its gap is carried to de along the contact's slope,
+    ∂gap/∂de = tan δ: held constant, the gap of a flange face appearing 0.05 mm away came out up to 0.1 mm
+    too deep, and a Hertz contact there pressed with a penetration it did not have."""
     n_r, n, n_field, n_zone = stack.shape
     out = np.empty((n_field, de.size, n_zone))
     for k in range(de.size):
@@ -246,6 +274,10 @@ def _interpolate_table(stack, de0, step, roll0, roll_step, de, roll, gap_field, 
             hi_c1 = stack[j + 1, i + 1, gap_field, z] < 0.5 * OFF_RAIL_GAP
             lo_w0, lo_w1 = _row_weights(lo_c0, lo_c1, w)
             hi_w0, hi_w1 = _row_weights(hi_c0, hi_c1, w)
+            lo_dg = _one_corner_gap_shift(lo_c0, lo_c1, w, step, stack[j, i, delta_field, z],
+                                          stack[j, i + 1, delta_field, z])
+            hi_dg = _one_corner_gap_shift(hi_c0, hi_c1, w, step, stack[j + 1, i, delta_field, z],
+                                          stack[j + 1, i + 1, delta_field, z])
             lo_open, hi_open = not (lo_c0 or lo_c1), not (hi_c0 or hi_c1)
             v_lo, v_hi, shift = 1.0 - v, v, 0.0
             if lo_open and not hi_open:
@@ -256,7 +288,7 @@ def _interpolate_table(stack, de0, step, roll0, roll_step, de, roll, gap_field, 
                 lo = stack[j, i, f, z] * lo_w0 + stack[j, i + 1, f, z] * lo_w1
                 hi = stack[j + 1, i, f, z] * hi_w0 + stack[j + 1, i + 1, f, z] * hi_w1
                 out[f, k, z] = lo * v_lo + hi * v_hi
-            out[gap_field, k, z] += out[arm_field, k, z] * shift
+            out[gap_field, k, z] += lo_dg * v_lo + hi_dg * v_hi + out[arm_field, k, z] * shift
         for z in range(n_zone):
             out[gap_field, k, z] += out[arm_field, k, z] * beyond
     return out
@@ -357,46 +389,57 @@ def _interp_uniform(x, x0, step, f):
 
 
 @kernel
-def _zone_minima(gap, e_tape, sin_theta, perturbed, flange_first, ew, zw, dzw, kw, dzr, kr, step, er0, rail_shift,
+def _zone_minima(gap, e_tape, sin_theta, perturbed, zone_first, ew, zw, dzw, kw, dzr, kr, step, er0, rail_shift,
                  b0, R0):
-    """Contact points of n wheels (fields of ContactPoints, each (n, 2)) from the gaps (n, m).
+    """Contact points of n wheels (fields of ContactPoints, each (n, N_ZONES)) from the gaps (n, m).
 
-    Per zone (wheel points 0 … flange_first − 1 the tread, the rest the flange), the minimum gap point k is
-    refined by the parabola through k − 1, k, k + 1 (fraction of a grid step, |frac| ≤ 1/2). The contact
-    angle is the slope of the wheel profile there on a perturbed rail (the contact must match it), of the
-    rail profile on the unperturbed one (smoother). A zone whose minimum lies on the tread/flange split
-    takes its lowest interior local minimum instead (a second contact of the wheel: two-point contact);
-    without one it has no contact of its own: if both zones have none, the one with the smaller gap keeps
-    the split point, the other is open (OFF_RAIL_GAP).
+    Per zone (wheel points zone_first[z] … zone_first[z + 1] − 1: tread, flange root, flange face), the
+    minimum gap point k is refined by the parabola through k − 1, k, k + 1 (fraction of a grid step,
+    |frac| ≤ 1/2). The contact angle is the slope of the wheel profile there on a perturbed rail (the
+    contact must match it), of the rail profile on the unperturbed one (smoother). A zone whose minimum
+    lies on a split with a neighbouring zone takes its lowest interior local minimum instead (a contact of
+    its own: multi-point contact); without one it has no contact of its own — unless the neighbour's
+    minimum lies on the same split too (the gap's minimum is the split point itself): then the one of the
+    two with the smaller gap keeps it. A zone without a contact is open (OFF_RAIL_GAP); so is a zone of
+    fewer than three points (a profile without that part), with the geometry of its last point.
     """
     n, m = gap.shape
-    out = np.empty((9, n, 2))          # gap, e_wheel, s_rail, delta, radius, kappa_w, kappa_r, x_lead, arm
+    n_zone = zone_first.size - 1
+    out = np.empty((9, n, n_zone))     # gap, e_wheel, s_rail, delta, radius, kappa_w, kappa_r, x_lead, arm
     n_rail = dzr.size
     for a in range(n):
-        at_split = np.zeros(2, np.bool_)
-        for z in range(2):
-            k0, k1 = (0, flange_first - 1) if z == 0 else (flange_first, m - 1)
-            kmin = k0
-            for k in range(k0 + 1, k1 + 1):
-                if gap[a, k] < gap[a, kmin]:
-                    kmin = k
-            split = k1 if z == 0 else k0
-            if kmin == split:
-                # the zone's lowest point is where it borders the other zone (whose contact that is); a
-                # local minimum inside the zone is a contact of its own all the same (two-point contact)
-                kloc = -1
-                for k in range(k0 + 1, k1):
-                    if gap[a, k] < gap[a, k - 1] and gap[a, k] <= gap[a, k + 1] and (
-                            kloc < 0 or gap[a, k] < gap[a, kloc]):
-                        kloc = k
-                if kloc >= 0:
-                    kmin = kloc
-            at_split[z] = kmin == split
-            k = min(max(kmin, k0 + 1), k1 - 1)
-            g0, gm, gp = gap[a, k - 1], gap[a, k], gap[a, k + 1]
-            curv = gp - 2.0 * gm + g0
-            frac = min(max(0.5 * (g0 - gp) / curv, -0.5), 0.5) if curv > 0.0 else 0.0
-            out[0, a, z] = gm - 0.25 * (g0 - gp) * frac if curv > 0.0 else gm
+        at_lo = np.zeros(n_zone, np.bool_)        # the zone's minimum is its first point, shared with z − 1
+        at_hi = np.zeros(n_zone, np.bool_)        # … its last point, shared with z + 1
+        empty = np.zeros(n_zone, np.bool_)
+        for z in range(n_zone):
+            k0, k1 = zone_first[z], zone_first[z + 1] - 1
+            if k1 - k0 < 2:
+                empty[z] = True
+                k = min(max(k1, 1), m - 2)
+                frac = 0.0
+                out[0, a, z] = OFF_RAIL_GAP
+            else:
+                kmin = k0
+                for k in range(k0 + 1, k1 + 1):
+                    if gap[a, k] < gap[a, kmin]:
+                        kmin = k
+                lo, hi = z > 0 and kmin == k0, z < n_zone - 1 and kmin == k1
+                if lo or hi:
+                    # the zone's lowest point is where it borders a neighbour (whose contact that is); a
+                    # local minimum inside the zone is a contact of its own all the same (multi-point)
+                    kloc = -1
+                    for k in range(k0 + 1, k1):
+                        if gap[a, k] < gap[a, k - 1] and gap[a, k] <= gap[a, k + 1] and (
+                                kloc < 0 or gap[a, k] < gap[a, kloc]):
+                            kloc = k
+                    if kloc >= 0:
+                        kmin, lo, hi = kloc, False, False
+                at_lo[z], at_hi[z] = lo, hi
+                k = min(max(kmin, k0 + 1), k1 - 1)
+                g0, gm, gp = gap[a, k - 1], gap[a, k], gap[a, k + 1]
+                curv = gp - 2.0 * gm + g0
+                frac = min(max(0.5 * (g0 - gp) / curv, -0.5), 0.5) if curv > 0.0 else 0.0
+                out[0, a, z] = gm - 0.25 * (g0 - gp) * frac if curv > 0.0 else gm
             e_w = ew[k] + frac * step
             et = e_tape[a, k] + frac * (e_tape[a, k + 1] - e_tape[a, k - 1]) * 0.5
             ir = min(max((et - er0) / step, 0.0), n_rail - 1.0)
@@ -409,10 +452,16 @@ def _zone_minima(gap, e_tape, sin_theta, perturbed, flange_first, ew, zw, dzw, k
             out[6, a, z] = _interp_uniform(ir, 0.0, 1.0, kr)
             out[7, a, z] = (R0 + zw[k]) * sin_theta[a, k]
             out[8, a, z] = b0 - e_w
-        both = at_split[0] and at_split[1]
-        tread_wins = out[0, a, 0] <= out[0, a, 1]
-        if at_split[0] and not (both and tread_wins):
-            out[0, a, 0] = OFF_RAIL_GAP
-        if at_split[1] and not (both and not tread_wins):
-            out[0, a, 1] = OFF_RAIL_GAP
+        for z in range(n_zone):
+            if empty[z]:
+                continue
+            # a minimum on a split: the zone keeps it only if its neighbour's minimum is the same split point
+            # and its gap is the smaller (the tread wins a tie)
+            keep = False
+            if at_hi[z] and at_lo[z + 1] and not empty[z + 1]:
+                keep = out[0, a, z] <= out[0, a, z + 1]
+            if at_lo[z] and at_hi[z - 1] and not empty[z - 1]:
+                keep = out[0, a, z] < out[0, a, z - 1]
+            if (at_lo[z] or at_hi[z]) and not keep:
+                out[0, a, z] = OFF_RAIL_GAP
     return out

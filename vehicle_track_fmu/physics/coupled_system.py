@@ -770,7 +770,7 @@ def _table_contact(q, qd, z_offset, wheel_dofs, Nw, Nv, Nphi, ui, vi, irr_r, irr
     k = _wheel_motion(q, qd, z_offset, wheel_dofs, Nw, Nv, Nphi, ui, vi)
     de, phi_loc, de_table, de_max = _lateral_shift(k[0], k[4], k[11], k[13], irr_y, head_height, R0)
     f_gap, f_arm, f_e, f_delta, f_radius, f_lead = fields[0], fields[1], fields[2], fields[3], fields[4], fields[5]
-    values = _interpolate_table(stack, de0, de_step, roll0, roll_step, de_table, phi_loc, f_gap, f_arm)
+    values = _interpolate_table(stack, de0, de_step, roll0, roll_step, de_table, phi_loc, f_gap, f_arm, f_delta)
     # the table holds unyawed wheels: the yaw relative to the rail puts the contact on the trace line
     x_lead, gap_yawed = trace_line(values[f_gap], values[f_delta], values[f_radius], phi_loc,
                                    _yaw_to_rail(k[7], irr_y_x, irr_y_rate, speed))

@@ -218,7 +218,7 @@ def fastsim_contact(xi, eta, spin, a, b, normal_force, C11, C22, C23, G, frictio
     return Fx, Fy, Mz
 
 
-TWO_POINT_SWEEPS = 200       # block Gauss–Seidel sweeps over a two-point wheel's zones (lateral_creep_implicit)
+TWO_POINT_SWEEPS = 200       # block Gauss–Seidel sweeps over a multi-point wheel's zones (lateral_creep_implicit)
 
 # creep laws of the per-contact solves
 LAW_KALKER, LAW_KALKER_SHE, LAW_FASTSIM_PARABOLIC, LAW_FASTSIM_ELLIPTIC = range(4)
@@ -289,12 +289,13 @@ def lateral_creep_implicit(law, xi, spin, normal_force, a, b, C11, C22, C23, C33
     regula falsi (Dowell & Jarratt, BIT 11 (1971) 168–174). ``law``: LAW_CODES; FASTSIM on n_cells²
     cells. Arrays of one shape over the contacts; returns (Fξ, Fη, Ms, η) at the solution.
 
-    ``mobility_cross`` (n_w,), for arrays (n_w, 2) of two zones per wheel on one rail element (else an
-    empty array): the creepage each zone's force induces at the other's, m01. Where both zones carry load
-    (two-point contact) their equations are coupled, ηz = η0z + mzz Fz + m01 Fz', and solved together:
-    the scalar roots with the other zone's force, alternately (block Gauss–Seidel; it converges,
-    m01² < m00 m11), until neither force changes by more than 1e-6 μN. Left explicit, the coupling made
-    the Hertz model vibrate in two-point contact at low speed (creepage per force ∝ 1/V).
+    ``mobility_cross`` (n_w, n_z, n_z), for arrays (n_w, n_z) of a wheel's zones on one rail element (else
+    an empty array): the creepage zone z' 's force induces at zone z, m_zz'. Where several zones carry load
+    (multi-point contact) their equations are coupled, ηz = η0z + mzz Fz + Σ m_zz' Fz', and solved
+    together: the scalar roots with the other zones' forces, in turn (block Gauss–Seidel; it converges,
+    the mobility matrix being symmetric positive definite), until no force changes by more than 1e-6 μN.
+    Left explicit, the coupling made the Hertz model vibrate in two-point contact at low speed
+    (creepage per force ∝ 1/V).
     """
     shape = eta0.shape
     n = eta0.size
@@ -306,26 +307,43 @@ def lateral_creep_implicit(law, xi, spin, normal_force, a, b, C11, C22, C23, C33
         if Ns[j] > 0.0:
             Feta[j] = _lateral_root(law, xs[j], ss[j], Ns[j], As[j], Bs[j], c11[j], c22[j], c23[j], c33[j], G,
                                     friction, n_cells, e0[j], m[j], newton_iterations, bracket_iterations)
-    coupled = mobility_cross.size > 0 and n == 2 * mobility_cross.size     # arrays (n_w, 2)
-    cross = np.zeros(n)                          # the other zone's force × m01, where both are loaded
-    for w in range(mobility_cross.size if coupled else 0):
-        mc = mobility_cross[w]
-        if Ns[2 * w] <= 0.0 or Ns[2 * w + 1] <= 0.0 or mc == 0.0:
+    n_wc = mobility_cross.shape[0]
+    n_z = mobility_cross.shape[1] if n_wc > 0 else 1
+    coupled = n_wc > 0 and n == n_wc * n_z                                 # arrays (n_w, n_z)
+    cross = np.zeros(n)                          # Σ m_zz' Fz' over the other loaded zones of the wheel
+    for w in range(n_wc if coupled else 0):
+        loaded, n_min = 0, np.inf
+        for z in range(n_z):
+            if Ns[n_z * w + z] > 0.0:
+                loaded += 1
+                n_min = min(n_min, Ns[n_z * w + z])
+        if loaded < 2:
             continue
-        tol = 1e-6 * friction * min(Ns[2 * w], Ns[2 * w + 1]) + 1e-6
+        tol = 1e-6 * friction * n_min + 1e-6
         for _ in range(TWO_POINT_SWEEPS):
             change = 0.0
-            for z in range(2):
-                j, o = 2 * w + z, 2 * w + 1 - z
-                cross[j] = mc * Feta[o]
+            for z in range(n_z):
+                j = n_z * w + z
+                if Ns[j] <= 0.0:
+                    continue
+                c = 0.0
+                for o in range(n_z):
+                    if o != z and Ns[n_z * w + o] > 0.0:
+                        c += mobility_cross[w, z, o] * Feta[n_z * w + o]
+                cross[j] = c
                 F = _lateral_root(law, xs[j], ss[j], Ns[j], As[j], Bs[j], c11[j], c22[j], c23[j], c33[j], G,
-                                  friction, n_cells, e0[j] + cross[j], m[j], newton_iterations, bracket_iterations)
+                                  friction, n_cells, e0[j] + c, m[j], newton_iterations, bracket_iterations)
                 change = max(change, abs(F - Feta[j]))
                 Feta[j] = F
             if change <= tol:
                 break
-        for z in range(2):
-            cross[2 * w + z] = mc * Feta[2 * w + 1 - z]
+        for z in range(n_z):
+            j = n_z * w + z
+            c = 0.0
+            for o in range(n_z):
+                if o != z and Ns[n_z * w + o] > 0.0:
+                    c += mobility_cross[w, z, o] * Feta[n_z * w + o]
+            cross[j] = c
     for j in range(n):
         if Ns[j] <= 0.0:
             continue

@@ -233,14 +233,14 @@ def _rail_tangent_response(delta, dy, Nw, Nv, Nphi, head_height, G_cc_stack, ety
     point along t = (0, σ cos δ, sin δ) (head lateral v + h φ, contact vertical w + Δy φ). The rail head
     velocity after the step is affine in the creep force Fη on it: v_t = v_t* − m Fη with
     m = (1 − αf) γΔt c0 · bᵀ K_eff⁻¹ b (element block of K_eff⁻¹); η = η0 + (m / V) Fη with
-    η0 = η_pred + (v_t,pred − v_t*) / V; with two zones on the element, the creepage one zone's force
-    induces at the other, (1 − αf) γΔt c0 · b0ᵀ K_eff⁻¹ b1 / V. Returns (b, m / V, η0, that (n_w,)).
+    η0 = η_pred + (v_t,pred − v_t*) / V; with several zones on the element, the creepage zone z' 's force
+    induces at zone z, (1 − αf) γΔt c0 · b_zᵀ K_eff⁻¹ b_z' / V. Returns (b, m / V, η0, that (n_w, n_z, n_z)).
     """
     n_w, n_z = delta.shape
     n_d = Nw.shape[1]
     B = np.empty((n_w, n_z, n_d))
     mobility, eta0 = np.empty((n_w, n_z)), np.empty((n_w, n_z))
-    cross = np.zeros(n_w)
+    cross = np.zeros((n_w, n_z, n_z))
     for w in range(n_w):
         G = G_cc_stack[etype[w]]
         for z in range(n_z):
@@ -259,12 +259,13 @@ def _rail_tangent_response(delta, dy, Nw, Nv, Nphi, head_height, G_cc_stack, ety
                 vt_pred += B[w, z, k] * v_pred[w, k]
             mobility[w, z] = mobility_factor * S / V
             eta0[w, z] = eta_pred[w, z] + (vt_pred - vt_star) / V
-        if n_z == 2:
-            S01 = 0.0
-            for k in range(n_d):
-                for j in range(n_d):
-                    S01 += B[w, 0, k] * G[k, j] * B[w, 1, j]
-            cross[w] = mobility_factor * S01 / V
+        for z in range(n_z):
+            for o in range(z + 1, n_z):
+                S01 = 0.0
+                for k in range(n_d):
+                    for j in range(n_d):
+                        S01 += B[w, z, k] * G[k, j] * B[w, o, j]
+                cross[w, z, o] = cross[w, o, z] = mobility_factor * S01 / V
     return B, mobility, eta0, cross
 
 

@@ -1,7 +1,7 @@
 """Wheel–rail interface shared by both coupling strategies: kinematics, creepages, force resolution.
 
-The eight wheels are ordered ws1.L, ws1.R, ws2.L, … ws4.R. Each wheel has up to two contact zones
-(tread, flange) from :mod:`contact_geometry`; arrays below are (8, 2).
+The eight wheels are ordered ws1.L, ws1.R, ws2.L, … ws4.R. Each wheel has N_ZONES contact zones
+(tread, flange root, flange face) from :mod:`contact_geometry`; arrays below are (8, N_ZONES).
 
 Contact frame per zone (right-handed): x forward; t the tangent of the rail profile pointing towards
 the track centre and down the slope, ``t = (0, σ cos δ, sin δ)``; ``n_K = x × t``; the outward normal
@@ -63,7 +63,7 @@ class CreepModel:
         ``m`` [1/N] (``mobility``) is the lateral creepage that a unit creep force induces through the
         rail's response within the step. A compiled solve per contact (:func:`creep.lateral_creep_implicit`):
         Newton for Kalker/SHE, the bracketing Illinois iteration for FASTSIM (no derivative); with
-        ``mobility_cross`` (n_w,) for arrays (n_w, 2), a wheel's two loaded zones solved together. Returns
+        ``mobility_cross`` (n_w, n_z, n_z) for arrays (n_w, n_z), a wheel's loaded zones solved together. Returns
         (Fξ, Fη, Ms, η).
         """
         C11, C22, C23, C33 = coeffs
@@ -71,7 +71,7 @@ class CreepModel:
         return lateral_creep_implicit(LAW_CODES[self.law], xi, spin, N, a, b, C11, C22, C23, C33, self.shear_modulus,
                                       self.friction, self.FASTSIM_CELLS, eta0, mobility,
                                       0 if fastsim_law else newton_iterations, bracket_iterations,
-                                      np.zeros(0) if mobility_cross is None else mobility_cross)
+                                      np.zeros((0, 0, 0)) if mobility_cross is None else mobility_cross)
 
 
 @dataclass
@@ -91,7 +91,7 @@ class WheelKinematics:
 
 @dataclass
 class ContactForces:
-    """Per wheel and zone (8, 2) unless noted; forces on the wheel in track axes, N."""
+    """Per wheel and zone (8, N_ZONES) unless noted; forces on the wheel in track axes, N."""
     N: np.ndarray; Fxi: np.ndarray; Feta: np.ndarray; Ms: np.ndarray
     fx: np.ndarray; fy: np.ndarray; fz: np.ndarray
     xi: np.ndarray; eta: np.ndarray; spin: np.ndarray
@@ -146,7 +146,7 @@ def contact_point_jacobian(radius, arm_signed, x_lead, roll, yaw):
 
 def creepages(kin: WheelKinematics, jacobian, delta, R0: float, dy, head_height: float,
               irr_r_x, irr_r_rate, speed_floor: float = V_MIN):
-    """Kalker creepages (ξ, η, spin) per wheel and zone (geometry arrays (8, 2)).
+    """Kalker creepages (ξ, η, spin) per wheel and zone (geometry arrays (8, N_ZONES)).
 
     ``jacobian``: (J, Jω) of :func:`contact_point_jacobian` at the contacts; ``dy``: the contact's offset
     from the rail centre line [m] (the rail's torsion moves the contact point on the head vertically by
@@ -264,7 +264,14 @@ def _wheel_outputs(N, fy, fz, Fxi, Feta, xi, eta, spin, penetration, s_rail, e_w
     out = np.zeros((21, n_w))
     H = np.zeros(n_w // 2)
     for w in range(n_w):
-        main = 1 if N[w, 1] > N[w, 0] else 0        # the zone carrying the larger normal force
+        # the zone carrying the largest normal force, and the second largest (the second contact)
+        main, other, n_loaded = 0, -1, 0
+        for z in range(1, n_z):
+            if N[w, z] > N[w, main]:
+                main = z
+        for z in range(n_z):
+            if z != main and N[w, z] > 0.0 and (other < 0 or N[w, z] > N[w, other]):
+                other = z
         Q, Y, Nw = 0.0, 0.0, 0.0
         pen = penetration[w, 0]
         for z in range(n_z):
@@ -275,6 +282,8 @@ def _wheel_outputs(N, fy, fz, Fxi, Feta, xi, eta, spin, penetration, s_rail, e_w
             out[13, w] += Fxi[w, z]
             out[14, w] += Feta[w, z]
             pen = max(pen, penetration[w, z])
+            if N[w, z] > 0.0:
+                n_loaded += 1
         out[0, w], out[1, w] = Q, Y
         out[2, w] = Y / Q if Q > 1.0 else 0.0
         out[3, w] = (static_load - Q) / static_load
@@ -282,10 +291,9 @@ def _wheel_outputs(N, fy, fz, Fxi, Feta, xi, eta, spin, penetration, s_rail, e_w
         out[6, w] = 1.0 if Nw <= 0.0 else 0.0
         out[7, w], out[8, w], out[9, w] = e_wheel[w, main], Nw, radius[w, main]
         out[10, w], out[11, w], out[12, w] = xi[w, main], eta[w, main], spin[w, main]
-        out[15, w] = 1.0 if (N[w, 0] > 0.0 and N[w, 1] > 0.0) else 0.0
+        out[15, w] = 1.0 if n_loaded > 1 else 0.0
         out[16, w] = pen
         out[17, w] = a_irr[w]
-        other = 1 - main                            # the second contact: its vertical force, angle, place
-        if N[w, other] > 0.0:
+        if other >= 0:                              # the second contact: its vertical force, angle, place
             out[18, w], out[19, w], out[20, w] = -fz[w, other], delta[w, other], s_rail[w, other]
     return out, H

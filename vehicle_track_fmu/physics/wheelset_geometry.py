@@ -27,17 +27,18 @@ TWO_POINT_GAP = 1e-6    # m: a second zone within this gap of the closest one to
 
 @dataclass
 class WheelsetContact:
-    """Both wheels' contacts at one (y, ψ): arrays (2, 2) are [wheel L, R] × [zone tread, flange]."""
+    """Both wheels' contacts at one (y, ψ): arrays (2, N_ZONES) are [wheel L, R] × [zone tread, flange root,
+    flange face]."""
     y: float                   # lateral shift of the wheelset, + right, m
     yaw: float                 # yaw, rad
     roll: float                # the roll at which both wheels touch, + right side down, rad
     rise: float                # minimum gap of either wheel at that roll (the wheelset's lift), m
     points: ContactPoints      # per wheel and zone, in the side frame (contact_geometry's conventions)
-    touching: np.ndarray       # (2, 2) bool: zones within TWO_POINT_GAP of their wheel's closest one
+    touching: np.ndarray       # (2, N_ZONES) bool: zones within TWO_POINT_GAP of their wheel's closest one
 
     @property
     def zone(self) -> np.ndarray:
-        """(2,) the zone of each wheel's closest contact (0 tread, 1 flange)."""
+        """(2,) the zone of each wheel's closest contact (0 tread, 1 flange root, 2 flange face)."""
         return np.argmin(self.points.gap, axis=1)
 
     def at_contact(self, field: str) -> np.ndarray:
@@ -46,8 +47,8 @@ class WheelsetContact:
 
     @property
     def two_point(self) -> np.ndarray:
-        """(2,) bool: both zones of the wheel touch."""
-        return self.touching.all(axis=1)
+        """(2,) bool: two zones (or more) of the wheel touch."""
+        return self.touching.sum(axis=1) >= 2
 
     @property
     def delta_r(self) -> float:
