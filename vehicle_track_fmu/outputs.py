@@ -29,7 +29,7 @@ _PER_WHEEL = (
     ("e_wheel", "m", "contact position on the wheel, from the tape circle, + towards the flange"),
     ("delta", "rad", "contact angle of the (larger-force) contact"),
     ("jump", "1", "1 while the wheel is separated from the rail (Q = 0), else 0"),
-    ("two_point", "1", "1 while tread and flange both carry load"),
+    ("two_point", "1", "1 while two contact zones (or all three: tread, flange root, flange face) carry load"),
     ("N", "N", "normal contact force, sum over contact zones"),
     ("xi", "1", "longitudinal creepage"),
     ("eta", "1", "lateral creepage"),
@@ -38,8 +38,8 @@ _PER_WHEEL = (
     ("Fy", "N", "lateral creep force on the wheel, in the contact plane, + towards the track centre"),
     ("a_irr", "m/s2", "irregularity acceleration seen by the wheel, d²r/dt² (up +)"),
     ("penetration", "m", "Hertz normal penetration (0 for the constraint model)"),
-    ("Q2", "N", "vertical force of the second contact (the one with the smaller normal force) while two "
-                "carry load, else 0; Q is the sum over both"),
+    ("Q2", "N", "vertical force of the second contact (the loaded zone with the second largest normal force) "
+                "while two or more carry load, else 0; Q is the sum over all"),
     ("delta2", "rad", "contact angle of the second contact while two carry load, else 0"),
     ("s_rail2", "m", "rail-head position of the second contact while two carry load, else 0"),
 )
