@@ -50,6 +50,48 @@ class CreepRegularisationWarning(UserWarning):
     """The run is slower than the scenario's creep_speed_floor: creepages are referred to the floor."""
 
 
+class ContactChatterWarning(UserWarning):
+    """A rigid contact's vertical force alternated from step to step by more than the static wheel load:
+    the step under-resolves an impact (flange, landing), and the raw peaks there depend on Δt."""
+
+
+CHATTER_ALTERNATIONS = 3    # alternations of a wheel's Q per run from which simulate() warns
+
+
+def contact_chatter(result: np.ndarray, static_load: float) -> dict[str, tuple[int, float, float]]:
+    """Wheels whose vertical force Q [N] alternates from sample to sample: per wheel name, (alternations,
+    time of the first [s], largest Q [N]). An alternation at sample k: Q changes by more than
+    ``static_load`` [N] from k − 1 to k and back by more than that from k to k + 1 (a rigid contact closing,
+    opening, closing — or its force swinging between two contact points). Recorded every step, the
+    constraint model shows none on example1–4, the default and curve_r600 at 2 ms, 5–21 in a lateral
+    kick into the flange, 3 in the deepest pit jumps of example 3's map (README, Known behaviour)."""
+    out = {}
+    t = result["time"]
+    for wheel in WHEEL_NAMES:
+        Q = result[f"{wheel}.Q"]
+        d = np.diff(Q)
+        alternating = (d[1:] * d[:-1] < 0.0) & (np.minimum(np.abs(d[1:]), np.abs(d[:-1])) > static_load)
+        n = int(np.count_nonzero(alternating))
+        if n:
+            out[wheel] = (n, float(t[1 + int(np.argmax(alternating))]), float(Q.max()))
+    return out
+
+
+def _warn_on_contact_chatter(result: np.ndarray, static_load: float) -> None:
+    chatter = {w: c for w, c in contact_chatter(result, static_load).items() if c[0] >= CHATTER_ALTERNATIONS}
+    if chatter:
+        worst = max(chatter, key=lambda w: chatter[w][0])
+        n, t0, q_max = chatter[worst]
+        others = ", ".join(w for w in chatter if w != worst)
+        warnings.warn(f"{worst}: the rigid contact's vertical force alternated from step to step by more than the "
+                      f"static wheel load {n} times from t = {t0:.3f} s (Q up to {q_max / 1e3:.0f} kN)"
+                      + (f"; also {others}" if others else "") + ": the step under-resolves an impact (a flange "
+                      "impact, a landing after a wheel jump), so raw peaks of Q and Y there depend on dt (README, "
+                      "Known behaviour: in a flange impact the 2 m-filtered Y held within ~3 % of the Hertz model "
+                      "at dt <= 0.5 ms, 12-45 % above it at 2 ms)",
+                      ContactChatterWarning, stacklevel=3)
+
+
 class Simulator:
     """A vehicle–track model advanced from outside, with named inputs and outputs."""
 
@@ -255,7 +297,9 @@ class Progress:
 
 def simulate(scenario: Scenario | str, overrides=None, stop_time: float | None = None,
              progress: bool | None = None) -> np.ndarray:
-    """Run a whole scenario; returns a structured array with 'time' and every output (fmpy-style)."""
+    """Run a whole scenario; returns a structured array with 'time' and every output (fmpy-style). A
+    constraint-model run recorded at every step warns (ContactChatterWarning) where a wheel's Q alternated
+    from step to step (contact_chatter)."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario, overrides)
     sim = Simulator(scenario)
@@ -275,4 +319,6 @@ def simulate(scenario: Scenario | str, overrides=None, stop_time: float | None =
     result["time"] = times
     for i, name in enumerate(OUTPUT_NAMES):
         result[name] = rows[:, i]
+    if scenario.contact_model == "constraint" and abs(h - scenario.dt) <= 1e-9 * h:
+        _warn_on_contact_chatter(result, float(np.mean(sim.model.static_load)))
     return result

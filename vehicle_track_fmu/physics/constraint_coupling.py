@@ -34,9 +34,11 @@ Through the constraint, the wheel follows the irregularity r(x_c(t), s_c(t)) at 
 point, so its second time derivative — v² r_xx + 2 v ṡ_c r_xs + ṡ_c² r_ss + s̈_c r_s, the paper's
 "additional inertial effect" — acts on the wheelset as m a_irr. It is reported per wheel as ``a_irr``.
 
-Impact rule at re-contact: perfectly plastic (restitution 0): the closing contact's position
-constraint holds from the step the gap closes, i.e. the normal relative velocity is removed within
-one step by an impulse ≈ N Δt.
+Impact rule at re-contact: the closing contact's position constraint holds from the step the gap
+closes (an impulse ≈ N Δt). Meant as perfectly plastic, but the step enforces the position and Newmark's
+relations give the velocity: a contact closing a fraction s into the step separates again at
+c ((γ/β)(1 − s) − 1) of its approach speed c (SDOF estimate; up to 0.875 c with ρ∞ = 0.5) — the
+origin of the step-to-step alternation in flange impacts (docs/MODEL.md, Impact rule).
 """
 from __future__ import annotations
 
