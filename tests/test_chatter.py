@@ -48,3 +48,32 @@ def test_example1_does_not_warn():
         warnings.simplefilter("error", ContactChatterWarning)
         r = simulate(load_scenario("example1"))
     assert r["time"][-1] > 9.9
+
+
+def test_rho_inf_is_a_scenario_key_and_reaches_the_integrators():
+    from vehicle_track_fmu.config import ConfigError
+    from vehicle_track_fmu.simulator import Simulator
+    sim = Simulator(load_scenario("example1", ["rho_inf=0.0", "distance_m=10"]))
+    assert sim.model.track_stepper.rho_inf == 0.0
+    assert Simulator(load_scenario("example1", ["distance_m=10"])).model.track_stepper.rho_inf == 0.5
+    hertz = Simulator(load_scenario("smooth", ["rho_inf=0.6", "distance_m=1"]))
+    assert hertz.model.track_stepper.rho_inf == 0.6
+    with pytest.raises(ConfigError, match="rho_inf' = 1 .* unstable"):
+        load_scenario("example1", ["rho_inf=1.0"])
+    with pytest.raises(ConfigError, match=r"rho_inf' must lie in \[0, 1\]"):
+        load_scenario("smooth", ["rho_inf=1.5"])
+
+
+def test_with_rho_inf_0_the_8_mm_kick_at_half_a_millisecond_does_not_chatter():
+    """README, Known behaviour: with ρ∞ = 0 the kick's Q chatter at 0.5 ms falls from 17.6 to 0.8 kN (RMS of
+    Q's second difference / 4) and no alternation beyond the static load remains (11 with ρ∞ = 0.5)."""
+    kick = ('irregularity.defects=[{kind="lateral-bump", x=20.0, length=10.0, depth=0.008, rail="both"}]')
+    base = [kick, "distance_m=45", 'contact_model="constraint"', "dt=0.0005", "output_interval=0.0005"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ContactChatterWarning)
+        r = simulate(load_scenario("smooth", base + ["rho_inf=0.0"]))
+    Q = r["ws1.R.Q"]
+    window = (r["time"][1:-1] > 0.45) & (r["time"][1:-1] < 0.60)
+    chatter = np.sqrt(np.mean(((Q[2:] - 2 * Q[1:-1] + Q[:-2])[window] / 4) ** 2))
+    assert chatter < 2e3
+    assert contact_chatter(r, 62e3).get("ws1.R", (0,))[0] == 0

@@ -391,6 +391,8 @@ class Scenario:
     gyroscopic: bool = True        # the spinning wheelsets' roll–yaw coupling I_wy Ω (docs/MODEL.md)
     layout: "TrackLayoutParams" = None   # horizontal alignment; None: tangent track throughout
     creep_speed_floor: float = 5.0  # m/s: creepages are referred to max(V, this) (creep theory has no V = 0)
+    rho_inf: float | None = None   # generalized-α's spectral radius at ωΔt → ∞; None: the model's own
+    #                                (constraint 0.5, Hertz 0.8; README, Known behaviour: flange impacts)
     raw: dict = field(repr=False, compare=False, default_factory=dict)
 
     @property
@@ -408,6 +410,7 @@ _SCENARIO_KEYS = {
     "name": 0, "description": 0, "vehicle": 0, "track": 0, "wheel_profile": 0, "rail_profile": 0,
     "speed_kmh": 0, "distance_m": 0, "start_x": 0, "contact_model": 0, "dt": 0, "output_interval": 0,
     "normal_contact": 0, "creep_law": 0, "friction": 0, "poisson": 0, "youngs_modulus": 0, "gyroscopic": 0, "creep_speed_floor": 0,
+    "rho_inf": 0,
     "layout": {"start_x": 0, "segments": 0, "file": 0},
     "irregularity": {"spectrum": 0, "seed": 0, "wavelength_min": 0, "wavelength_max": 0, "components": 0,
                      "scale": 0, "sample_spacing": 0, "mu": 0, "sigma": 0, "cross_wavelength_max": 0,
@@ -692,9 +695,24 @@ def scenario_from_dict(d: Mapping, src: str = "<scenario>", base_dir: Path | Non
         youngs_modulus=number(src, d, "youngs_modulus", default=2.1e11),
         irregularity=irr, gyroscopic=flag(src, d, "gyroscopic", True),
         creep_speed_floor=number(src, d, "creep_speed_floor", default=5.0),
+        rho_inf=_rho_inf(src, d, contact_model),
         layout=_layout(src, d, base_dir), raw=dict(d))
     _check_physical_ranges(src, d)          # after the keys' own checks (a negative speed says so first)
     return scenario
+
+
+def _rho_inf(src: str, d: Mapping, contact_model: str) -> float | None:
+    """The scenario's ``rho_inf`` (generalized-α, 0 … 1), or None for the model's own."""
+    if "rho_inf" not in d:
+        return None
+    rho = number(src, d, "rho_inf", "nonnegative")
+    if rho > 1.0:
+        raise ConfigError(f"{src}: key 'rho_inf' must lie in [0, 1] (generalized-α's spectral radius at "
+                          f"infinite frequency), got {rho}")
+    if contact_model == "constraint" and rho >= 1.0:
+        raise ConfigError(f"{src}: key 'rho_inf' = 1 (the trapezoidal rule) is unstable with the rigid contact's "
+                          "index-3 constraint; use < 1 (the model's own is 0.5)")
+    return rho
 
 
 # Physical ranges a scenario must stay in, with the reason (a value outside is a typo or a unit mistake

@@ -75,7 +75,8 @@ class ConstraintCoupledModel(VehicleTrackSystem):
     def __init__(self, scenario: Scenario, profile: bool = False, rho_inf: float | None = None):
         super().__init__(scenario, profile)
         dt = self.dt
-        rho_inf = self.RHO_INF if rho_inf is None else rho_inf
+        if rho_inf is None:
+            rho_inf = self.RHO_INF if scenario.rho_inf is None else scenario.rho_inf
         self.track_stepper = GeneralizedAlphaTrack(self.track, dt, rho_inf)
         ga = self.track_stepper
         self.af, self.gamma, self.beta = ga.af, ga.gamma, ga.beta

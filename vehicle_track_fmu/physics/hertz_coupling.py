@@ -43,7 +43,11 @@ class HertzCoupledModel(VehicleTrackSystem):
 
     REACH_BAYS = 4          # local K_eff⁻¹ columns kept ± this many bays (decay < 1e-5 beyond)
 
-    def __init__(self, scenario: Scenario, profile: bool = False, rho_inf: float = 0.8):
+    RHO_INF = 0.8    # generalized-α's spectral radius at ωΔt → ∞ for the track (the scenario's rho_inf overrides)
+
+    def __init__(self, scenario: Scenario, profile: bool = False, rho_inf: float | None = None):
+        if rho_inf is None:
+            rho_inf = self.RHO_INF if scenario.rho_inf is None else scenario.rho_inf
         super().__init__(scenario, profile)
         self.track_stepper = GeneralizedAlphaTrack(self.track, self.dt, rho_inf)
         self.Minv = 1.0 / self.vehicle.M
