@@ -221,25 +221,15 @@ class ContactTable:
 
 
 @kernel
-def _row_weights(closed0, closed1, w):
-    """Weights of a table row's two de corners: linear where both have a contact or neither, else all on
-    the one that has."""
+def _row_weights(closed0, closed1, w, step, delta0, delta1):
+    """Weights of a table row's two de corners at weight w between them, and the gap's change [m] that
+    goes with them: linear where both have a contact or neither (no change), else all on the one that has,
+    its gap carried to the point along the contact's slope tan δ."""
     if closed0 and not closed1:
-        return 1.0, 0.0
+        return 1.0, 0.0, w * step * math.tan(delta0)
     if closed1 and not closed0:
-        return 0.0, 1.0
-    return 1.0 - w, w
-
-
-@kernel
-def _one_corner_gap_shift(closed0, closed1, w, step, delta0, delta1):
-    """The gap's change [m] from a row's only closed de corner to the point at weight w between them,
-    along the contact's slope tan δ (0 where both corners or neither have a contact)."""
-    if closed0 and not closed1:
-        return w * step * math.tan(delta0)
-    if closed1 and not closed0:
-        return (w - 1.0) * step * math.tan(delta1)
-    return 0.0
+        return 0.0, 1.0, (w - 1.0) * step * math.tan(delta1)
+    return 1.0 - w, w, 0.0
 
 
 @kernel
@@ -272,12 +262,10 @@ def _interpolate_table(stack, de0, step, roll0, roll_step, de, roll, gap_field, 
             lo_c1 = stack[j, i + 1, gap_field, z] < 0.5 * OFF_RAIL_GAP
             hi_c0 = stack[j + 1, i, gap_field, z] < 0.5 * OFF_RAIL_GAP
             hi_c1 = stack[j + 1, i + 1, gap_field, z] < 0.5 * OFF_RAIL_GAP
-            lo_w0, lo_w1 = _row_weights(lo_c0, lo_c1, w)
-            hi_w0, hi_w1 = _row_weights(hi_c0, hi_c1, w)
-            lo_dg = _one_corner_gap_shift(lo_c0, lo_c1, w, step, stack[j, i, delta_field, z],
-                                          stack[j, i + 1, delta_field, z])
-            hi_dg = _one_corner_gap_shift(hi_c0, hi_c1, w, step, stack[j + 1, i, delta_field, z],
-                                          stack[j + 1, i + 1, delta_field, z])
+            lo_w0, lo_w1, lo_dg = _row_weights(lo_c0, lo_c1, w, step, stack[j, i, delta_field, z],
+                                               stack[j, i + 1, delta_field, z])
+            hi_w0, hi_w1, hi_dg = _row_weights(hi_c0, hi_c1, w, step, stack[j + 1, i, delta_field, z],
+                                               stack[j + 1, i + 1, delta_field, z])
             lo_open, hi_open = not (lo_c0 or lo_c1), not (hi_c0 or hi_c1)
             v_lo, v_hi, shift = 1.0 - v, v, 0.0
             if lo_open and not hi_open:
