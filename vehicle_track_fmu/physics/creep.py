@@ -277,6 +277,18 @@ def _lateral_root(law, x, s, N, ai, bi, c11, c22, c23, c33, G, friction, n_cells
 
 
 @kernel
+def _zone_cross_creepage(mobility_cross, Feta, Ns, w, z):
+    """Σ m_zz' Fz' over the other loaded zones z' of wheel w: the lateral creepage their creep forces
+    induce at zone z through the shared rail element (flat arrays Feta, Ns over (n_w, n_z))."""
+    n_z = mobility_cross.shape[1]
+    c = 0.0
+    for o in range(n_z):
+        if o != z and Ns[n_z * w + o] > 0.0:
+            c += mobility_cross[w, z, o] * Feta[n_z * w + o]
+    return c
+
+
+@kernel
 def lateral_creep_implicit(law, xi, spin, normal_force, a, b, C11, C22, C23, C33, G, friction, n_cells,
                            eta0, mobility, newton_iterations, bracket_iterations, mobility_cross):
     """Solve Fη = law(η0 + m Fη) per contact (the rail's creep damping taken implicitly).
@@ -326,10 +338,7 @@ def lateral_creep_implicit(law, xi, spin, normal_force, a, b, C11, C22, C23, C33
                 j = n_z * w + z
                 if Ns[j] <= 0.0:
                     continue
-                c = 0.0
-                for o in range(n_z):
-                    if o != z and Ns[n_z * w + o] > 0.0:
-                        c += mobility_cross[w, z, o] * Feta[n_z * w + o]
+                c = _zone_cross_creepage(mobility_cross, Feta, Ns, w, z)
                 cross[j] = c
                 F = _lateral_root(law, xs[j], ss[j], Ns[j], As[j], Bs[j], c11[j], c22[j], c23[j], c33[j], G,
                                   friction, n_cells, e0[j] + c, m[j], newton_iterations, bracket_iterations)
@@ -338,12 +347,7 @@ def lateral_creep_implicit(law, xi, spin, normal_force, a, b, C11, C22, C23, C33
             if change <= tol:
                 break
         for z in range(n_z):
-            j = n_z * w + z
-            c = 0.0
-            for o in range(n_z):
-                if o != z and Ns[n_z * w + o] > 0.0:
-                    c += mobility_cross[w, z, o] * Feta[n_z * w + o]
-            cross[j] = c
+            cross[n_z * w + z] = _zone_cross_creepage(mobility_cross, Feta, Ns, w, z)
     for j in range(n):
         if Ns[j] <= 0.0:
             continue
