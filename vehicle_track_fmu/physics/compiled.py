@@ -1,6 +1,6 @@
 """Compilation of the per-contact kernels with numba, when it is installed.
 
-The wheel–rail kernels work on 16 contacts per step; as numpy expressions each costs a few µs of call
+The wheel–rail kernels work on 24 contacts per step (8 wheels × 3 zones); as numpy expressions each costs a few µs of call
 overhead per operation, which dominates a step. Written as plain loops over the contacts and compiled
 with numba (``@kernel``), they cost about a microsecond; a step's kernels call one another, so that a
 step is a few compiled calls. Without numba (or with ``VTF_DISABLE_NUMBA=1``) the same functions run as

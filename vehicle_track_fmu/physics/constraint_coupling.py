@@ -154,7 +154,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
     def _interface_rows(self, geo, dy, interp):
         """Rows of the relative velocity (wheel − rail contact point) along x, t, n and the spin axis.
 
-        Returns Jw (8, 2, 4, 5) over each wheel's wheelset DOFs [y, z, φ, β, ψ] and Jr (8, 2, 4, 10)
+        Returns Jw (8, 3, 4, 5) over each wheel's wheelset DOFs [y, z, φ, β, ψ] and Jr (8, 3, 4, 10)
         over the rail element's DOFs: the wheel's material point moves by the contact kinematics (J, Jω)
         of wheel_rail.contact_point_jacobian (geo.jacobian, the same the creepages use), the rail's contact
         point on the head by (v + h φ, w + Δy φ). With t = (0, σ cos δ, sin δ), n = (0, σ sin δ, −cos δ),
@@ -165,7 +165,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         return _interface_rows(J, J_omega, geo.delta, Nw, Nv, Nphi, dy, self.sc.track.head_height)
 
     def _creep_at_prediction(self, kin, geo, N_lag, irr, dy):
-        """Creepages ν* (16, 3), creep forces F(ν*) (16, 3) and the secant creep stiffness D (16, 3, 3).
+        """Creepages ν* (24, 3), creep forces F(ν*) (24, 3) and the secant creep stiffness D (24, 3, 3).
 
         D = ∂(Fξ, Fη, Ms)/∂(ξ, η, φ) of Kalker's linear law (ellipse from the previous step's normal
         force), scaled by the saturation ratio |F| / |F_linear| at ν* (1 for the linear law).
@@ -333,7 +333,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
 # ---- compiled kernels of the step (numba when installed, see compiled.py) ----------------------
 @kernel
 def _interface_rows(J, J_omega, delta, Nw, Nv, Nphi, dy, head_height):
-    """Jw (8, 2, 4, 5) and Jr (8, 2, 4, 10): see ConstraintCoupledModel._interface_rows."""
+    """Jw (8, 3, 4, 5) and Jr (8, 3, 4, 10): see ConstraintCoupledModel._interface_rows."""
     n_w, n_z = delta.shape
     n_d = Nw.shape[1]
     Jw = np.zeros((n_w, n_z, 4, 5))
@@ -409,9 +409,9 @@ def _solve_contact_forces(J, J_omega, delta, Nw, Nv, Nphi, dy, head_height, dq_s
                           u_star, idx, u_pred, gap, active_prev, cand_pos, G_cand, Gv, D, F_pred, P, one_minus_af,
                           max_passes, gap_tolerance, friction, sliding, direction, nu_pred, N_lin):
     """The contact forces at t_{n+1} from the free motion (q*, u*) and the contacts linearised at the
-    prediction: interface rows J, relative motion e of the free motion (16, 4), normal gaps; the active
+    prediction: interface rows J, relative motion e of the free motion (24, 4), normal gaps; the active
     set starts from the contacts closed at t_n and those the prediction closes (_active_set). Returns
-    λ (16, 4), e + J ΔX (16, 4), the closed set, passes, fallback used, and the contact loads on the
+    λ (24, 4), e + J ΔX (24, 4), the closed set, passes, fallback used, and the contact loads on the
     wheelsets (20,) and the track (n_track,)."""
     Jw, Jr = _interface_rows(J, J_omega, delta, Nw, Nv, Nphi, dy, head_height)
     e = _relative_motion(Jw, Jr, dq_star, wheel_dofs, u_star, idx, u_pred)
@@ -521,9 +521,9 @@ def _contact_step(chol, envelope, diag_inverse, rhs_free, J, J_omega, delta, Nw,
     rhs_free, solved over the factor's envelope), the contact forces (_solve_contact_forces), the track's correction
     u = u* + (1 − αf) K_eff⁻¹ (−Jᵀ λ) (the second solve), the vehicle's (_vehicle_update), both Newmark
     rates, the contact outputs (_contact_outputs) and the rail outputs under wheel 1 L (rail_outputs:
-    vertical and lateral acceleration, vertical displacement). Returns λ (16, 4), e + J ΔX, closed,
+    vertical and lateral acceleration, vertical displacement). Returns λ (24, 4), e + J ΔX, closed,
     passes, fallback, the largest |N|, q, q̇, q̈, F_v, u, u̇, ü and the track load at t_{n+1}, the contact
-    outputs (12, 8, 2) and the rail outputs (3,)."""
+    outputs (12, 8, 3) and the rail outputs (3,)."""
     u_star = envelope_cholesky_solve(chol, envelope, diag_inverse, rhs_free)
     lam, rel, closed, passes, fallback, gen_ws, load = _solve_contact_forces(
         J, J_omega, delta, Nw, Nv, Nphi, dy, head_height, q_star - q_pred, wheel_dofs, u_star, idx, u_pred,
@@ -549,8 +549,8 @@ def _contact_step(chol, envelope, diag_inverse, rhs_free, J, J_omega, delta, Nw,
 
 @kernel
 def _contact_outputs(lam, nu_pred, rel, closed, P, delta, a_unit, b_unit):
-    """ContactForces fields N, Fξ, Fη, Ms, fx, fy, fz, ξ, η, φ, a, b (12, 8, 2) at t_{n+1} from the contact
-    forces λ (8, 2, 4): creepages ν* + P J ΔX on the closed contacts (the creep law's linearisation),
+    """ContactForces fields N, Fξ, Fη, Ms, fx, fy, fz, ξ, η, φ, a, b (12, 8, 3) at t_{n+1} from the contact
+    forces λ (8, 3, 4): creepages ν* + P J ΔX on the closed contacts (the creep law's linearisation),
     ellipse semi-axes of the unit ellipse scaled by N^(1/3)."""
     n_w, n_z = delta.shape
     out = np.empty((12, n_w, n_z))
@@ -624,7 +624,7 @@ def _interface_compliance(k, Jw, Jr, cp, G_cand, Gv, one_minus_af):
 
 @kernel
 def _contact_response(lam, Jw, Jr, cp, G_cand, Gv, one_minus_af):
-    """J ΔX (16, 4) the contact forces λ (16, 4) cause at every contact: (1 − αf) J K_eff⁻¹ Jᵀ λ, with
+    """J ΔX (24, 4) the contact forces λ (24, 4) cause at every contact: (1 − αf) J K_eff⁻¹ Jᵀ λ, with
     the rail taking −λ (vehicle part from Gv, rail part from G_cand as in _interface_compliance)."""
     n_w, n_z, n_d = Jw.shape[0], Jw.shape[1], Jr.shape[3]
     gen, load = _generalised_contact_forces(Jw, Jr, lam.reshape(n_w, n_z, 4))
@@ -658,7 +658,7 @@ def _contact_response(lam, Jw, Jr, cp, G_cand, Gv, one_minus_af):
 @kernel
 def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_af, max_passes, gap_tolerance,
                 friction, sliding0, direction0, nu_pred, N_lin):
-    """Contact forces λ (16, 4) at t_{n+1} and the active set: closed contacts (g = 0, N ≥ 0), open
+    """Contact forces λ (24, 4) at t_{n+1} and the active set: closed contacts (g = 0, N ≥ 0), open
     ones with gap ≥ 0 after the step, and the tangential forces within Coulomb's cone, |(Fξ, Fη)| ≤ μ N.
 
     Per pass, with the contacts k closed: unknowns λ = (Fξ, Fη, N, Ms) per closed contact; normal rows
@@ -674,7 +674,7 @@ def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_
     the law at full slip, or Kalker's linear law beyond the cone) — a secant through the origin would
     drag a saturated force below μ N as the creepage changes within the step — and any other closed
     contact once its linearised force leaves the cone (ê its direction then).
-    Then the contacts' relative motion e + J ΔX (16, 4) after the step, and the first violating contact
+    Then the contacts' relative motion e + J ΔX (24, 4) after the step, and the first violating contact
     (a closed one pulling, N < 0, or an open one closing, gap < −tolerance) changes state (Murty's
     least-index rule: one per pass, which cannot cycle for the normal problem, S_nn being positive
     definite; changing all at once cycles at two-point contact, tread opening as the flange closes);
@@ -683,7 +683,7 @@ def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_
     goes back to the creep law (MAX_SLIDING_TURNS per contact and step); then the first closed contact
     outside the cone starts sliding (opening resets it). After ``max_passes`` without a consistent
     set (the creep rows make the problem non-symmetric) only pulling contacts open, which ends within
-    16 more passes with N ≥ 0 (a gap may stay slightly closed; the next step's gap corrects it).
+    24 more passes with N ≥ 0 (a gap may stay slightly closed; the next step's gap corrects it).
     Returns λ, e + J ΔX, the closed set, passes, fallback used.
     """
     n_c = active.size
@@ -691,7 +691,7 @@ def _active_set(active, g_n, e, Jw, Jr, cp, G_cand, Gv, D, F_pred, P, one_minus_
     sliding = sliding0.copy()
     direction = direction0.copy()
     turns = np.zeros(n_c, np.int64)            # direction updates of each sliding contact in this step
-    N_lin_c = N_lin.ravel()                    # per contact (16,), as λ
+    N_lin_c = N_lin.ravel()                    # per contact (24,), as λ
     opening_only = False
     fallback = False
     lam = np.zeros((n_c, 4))
@@ -856,7 +856,7 @@ def _interface_system(k, compliance, D, P, e, g_n, F_pred, sliding, direction, f
 
 @kernel
 def _generalised_contact_forces(Jw, Jr, lam):
-    """Generalised forces of the contact forces λ (8, 2, 4) on the wheelsets (4, 5) = Jwᵀ λ, and on each
+    """Generalised forces of the contact forces λ (8, 3, 4) on the wheelsets (4, 5) = Jwᵀ λ, and on each
     wheel's rail element DOFs (8, 10) = −Jrᵀ λ (the rail takes −λ)."""
     n_w, n_z = lam.shape[0], lam.shape[1]
     gen = np.zeros((n_w // 2, 5))
@@ -879,7 +879,7 @@ def _generalised_contact_forces(Jw, Jr, lam):
 
 @kernel
 def _contact_loads(Jw, Jr, lam, idx, n_track):
-    """Generalised forces of the contact forces λ (8, 2, 4) on the wheelsets (20,) and, with the
+    """Generalised forces of the contact forces λ (8, 3, 4) on the wheelsets (20,) and, with the
     opposite sign, on the track (n_track,)."""
     gen, load_local = _generalised_contact_forces(Jw, Jr, lam)
     load = np.zeros(n_track)
@@ -891,7 +891,7 @@ def _contact_loads(Jw, Jr, lam, idx, n_track):
 
 @kernel
 def _relative_motion(Jw, Jr, dq, wheel_dofs, u, idx, u_pred):
-    """J ΔX (16, 4): motion of each wheel's contact point relative to the rail's along x, t, n, n_K
+    """J ΔX (24, 4): motion of each wheel's contact point relative to the rail's along x, t, n, n_K
     from the prediction — wheelset Δq (over the vehicle DOFs) and rail u[idx] − u_pred."""
     n_w, n_d = idx.shape
     dq_wheel, du = np.empty((n_w, 5)), np.empty((n_w, n_d))
@@ -905,7 +905,7 @@ def _relative_motion(Jw, Jr, dq, wheel_dofs, u, idx, u_pred):
 
 @kernel
 def _rows_times_motion(Jw, Jr, dq_wheel, du_rail):
-    """J ΔX (16, 4) = Jw Δq − Jr Δu per contact: each wheel's wheelset motion dq_wheel (8, 5) and its rail
+    """J ΔX (24, 4) = Jw Δq − Jr Δu per contact: each wheel's wheelset motion dq_wheel (8, 5) and its rail
     element's DOF motion du_rail (8, 10)."""
     n_w, n_z = Jw.shape[0], Jw.shape[1]
     rel = np.zeros((n_w * n_z, 4))
@@ -923,8 +923,8 @@ def _rows_times_motion(Jw, Jr, dq_wheel, du_rail):
 
 @kernel
 def _saturation(F_pred, N_lin, friction):
-    """Per contact (16,): whether its creep force at the prediction is at (or beyond) Coulomb's bound
-    μ N, and the unit direction (16, 2) of its tangential part."""
+    """Per contact (24,): whether its creep force at the prediction is at (or beyond) Coulomb's bound
+    μ N, and the unit direction (24, 2) of its tangential part."""
     n = F_pred.shape[0]
     n_z = N_lin.shape[1]
     sat = np.zeros(n, np.bool_)
@@ -940,7 +940,7 @@ def _saturation(F_pred, N_lin, friction):
 
 @kernel
 def _secant_creep(xi, eta, spin, a, b, N_lag, C11, C22, C23, C33, G, friction, she):
-    """Creepages ν* (16, 3), creep forces F(ν*) (16, 3) and secant stiffness D (16, 3, 3) per contact.
+    """Creepages ν* (24, 3), creep forces F(ν*) (24, 3) and secant stiffness D (24, 3, 3) per contact.
 
     D = ∂(Fξ, Fη, Ms)/∂(ξ, η, φ) of Kalker's linear law (zero on open contacts); with ``she`` the
     forces and D are scaled by Shen–Hedrick–Elkins' F'/F at ν* (≤ 1).

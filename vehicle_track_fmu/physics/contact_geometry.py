@@ -285,7 +285,7 @@ def _interpolate_table(stack, de0, step, roll0, roll_step, de, roll, gap_field, 
 @kernel
 def trace_line(gap, delta, radius, roll, yaw):
     """Where a yawed wheel touches, from the contact of the unyawed one (a contact table's entry): per
-    wheel and zone (n, 2), the contact's lead x_c ahead of the axle and the gap — the search's trace line
+    wheel and zone (n, N_ZONES), the contact's lead x_c ahead of the axle and the gap — the search's trace line
     (module docstring) at the contact point alone. ``roll``, ``yaw`` (n,): the wheel's roll and its yaw
     relative to the rail in the side frame [rad]; ``delta``, ``radius``, ``gap``: the unyawed contact's.
 
@@ -295,7 +295,7 @@ def trace_line(gap, delta, radius, roll, yaw):
     down the slope by twice as much). Against the search (which re-minimises over the whole trace line)
     on S1002/UIC60, |ψ| ≤ 5 mrad: x_c within 0.2–0.4 % (median), 5.5 % at worst (the search's 0.1 mm grid),
     the gap's fall within 2.4 µm of 43 µm on the flange (tests/test_contact_geometry.py). Returns
-    (x_lead, gap), new arrays (n, 2)."""
+    (x_lead, gap), new arrays (n, N_ZONES)."""
     n, n_z = gap.shape
     x_lead, gap_yawed = np.empty((n, n_z)), np.empty((n, n_z))
     for a in range(n):

@@ -380,7 +380,7 @@ class VehicleTrackSystem:
 
     def table_geometry(self, values, J, J_omega):
         """ContactPoints of the contacts (with their ContactConstants and kinematics attached, as
-        contact_geometry gives them) from the interpolated table values (field, 8, 2) of _table_contact."""
+        contact_geometry gives them) from the interpolated table values (field, 8, 3) of _table_contact."""
         n_geo = self.table.n_geo
         geo = ContactPoints(*values[:n_geo])
         const = ContactConstants(*values[n_geo:])
@@ -546,7 +546,7 @@ class VehicleTrackSystem:
 
         ``approach(N, geo)``: normal approach of a contact loaded by N [m] (Hertz: G N^(2/3); a rigid
         contact: 0). Sets ``z_static`` (wheelset heights at rest, (4,)); returns the track deflection u,
-        its load vector, the static normal forces N (8, 2) and the rail interpolation. Call with
+        its load vector, the static normal forces N (8, 3) and the rail interpolation. Call with
         ``perfect_track`` set: the irregularity fades in after the start.
         """
         self.z_static = np.zeros(4)
@@ -595,8 +595,8 @@ class VehicleTrackSystem:
 
     def record_table(self, values, J, J_omega, contact, penetration, rail, a_irr):
         """``record`` for a step whose contacts came from the table in one compiled call: its arrays as
-        they are — the table values (field, 8, 2), J, Jω, the contact outputs (12, 8, 2) in the order of
-        ContactForces' fields but the penetration (8, 2) — so that reading the outputs takes rows of them
+        they are — the table values (field, 8, 3), J, Jω, the contact outputs (12, 8, 3) in the order of
+        ContactForces' fields but the penetration (8, 3) — so that reading the outputs takes rows of them
         and the ContactForces and ContactPoints objects are built only where something asks for them
         (``_raw``)."""
         self._raw_store = ("table", values, J, J_omega, contact, penetration, a_irr, rail)
@@ -700,7 +700,7 @@ def _lateral_shift(y, roll, rail_v, rail_phi, irr_y, head_height, R0):
 
 @kernel
 def _contact_gap(gap_geometry, arm, e_wheel, irr_r, from_table, z, rail_w, rail_phi, b0, rail_half_spacing):
-    """Vertical gap (8, 2) of each contact including all motions, the contact's offset Δy from the
+    """Vertical gap (8, 3) of each contact including all motions, the contact's offset Δy from the
     rail centre line and its signed arm (track-frame y from the wheelset centre) [m].
 
     gap = gap_geometry (of the rolled wheel; − r for a table over the unperturbed rail) − z_wheelset
@@ -766,7 +766,7 @@ def _table_contact(q, qd, z_offset, wheel_dofs, Nw, Nv, Nphi, ui, vi, irr_r, irr
     the yaw relative to the rail: _yaw_to_rail), the gap with all motions (_contact_gap), the contact kinematics
     (contact_point_jacobian) and the creepages (_creepages). ``fields``: the table's indices of
     VehicleTrackSystem.TABLE_FIELDS. Returns the WheelKinematics rows (15, 8), the shifts de (8,) and
-    max |de|, the table values (field, 8, 2), gap, Δy, J, Jω, ξ, η, φ."""
+    max |de|, the table values (field, 8, 3), gap, Δy, J, Jω, ξ, η, φ."""
     k = _wheel_motion(q, qd, z_offset, wheel_dofs, Nw, Nv, Nphi, ui, vi)
     de, phi_loc, de_table, de_max = _lateral_shift(k[0], k[4], k[11], k[13], irr_y, head_height, R0)
     f_gap, f_arm, f_e, f_delta, f_radius, f_lead = fields[0], fields[1], fields[2], fields[3], fields[4], fields[5]
@@ -786,7 +786,7 @@ def _table_contact(q, qd, z_offset, wheel_dofs, Nw, Nv, Nphi, ui, vi, irr_r, irr
 
 @kernel
 def _ellipse_axes(a_unit, b_unit, N):
-    """Hertz ellipse semi-axes a, b (8, 2) [m] at the normal forces N [N]: the unit ellipse × N^(1/3)
+    """Hertz ellipse semi-axes a, b (8, 3) [m] at the normal forces N [N]: the unit ellipse × N^(1/3)
     (N below 1 N taken as 1 N, so that an open contact keeps a finite ellipse)."""
     n_w, n_z = N.shape
     a, b = np.empty((n_w, n_z)), np.empty((n_w, n_z))
@@ -799,7 +799,7 @@ def _ellipse_axes(a_unit, b_unit, N):
 
 @kernel
 def _rail_load(fy, fz, dy, head_height, idx, Nw, Nv, Nphi, n_dof):
-    """Generalised track load (n_dof,) from the forces (fy, fz) (8, 2) the rails exert on the wheels:
+    """Generalised track load (n_dof,) from the forces (fy, fz) (8, 3) the rails exert on the wheels:
     the rail takes −f at the contact, Δy from its centre line and h above it (M_x = Δy F_z − z F_y)."""
     load = np.zeros(n_dof)
     for k in range(fy.shape[0]):

@@ -233,7 +233,7 @@ def _rail_tangent_response(delta, dy, Nw, Nv, Nphi, head_height, G_cc_stack, ety
                            v_pred, eta_pred, mobility_factor, gdc, V):
     """Per contact: the rail element row b along the contact tangent t, the creepage mobility and η0.
 
-    b (8, 2, 10) maps the 10 DOFs of the rail element under the wheel to the velocity of the rail contact
+    b (8, 3, 10) maps the 10 DOFs of the rail element under the wheel to the velocity of the rail contact
     point along t = (0, σ cos δ, sin δ) (head lateral v + h φ, contact vertical w + Δy φ). The rail head
     velocity after the step is affine in the creep force Fη on it: v_t = v_t* − m Fη with
     m = (1 − αf) γΔt c0 · bᵀ K_eff⁻¹ b (element block of K_eff⁻¹); η = η0 + (m / V) Fη with

@@ -211,7 +211,7 @@ def rail_point_row(cy, cz, Nw, Nv, Nphi, dy, head_height):
 
 @kernel
 def resolve_forces(N, Fxi, Feta, Ms, delta):
-    """Track-frame forces (fx, fy, fz) on the wheel from normal force and creep forces (arrays (8, 2)):
+    """Track-frame forces (fx, fy, fz) on the wheel from normal force and creep forces (arrays (8, N_ZONES)):
     N n + Fξ x + Fη t with n = (0, σ sin δ, −cos δ), t = (0, σ cos δ, sin δ)."""
     n_w, n_z = N.shape
     fx, fy, fz = np.empty((n_w, n_z)), np.empty((n_w, n_z)), np.empty((n_w, n_z))
