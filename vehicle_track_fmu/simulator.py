@@ -164,11 +164,7 @@ class Simulator:
         n_target = int(math.floor(t / self.dt + 1e-6))
         if n_target < self.model.n_steps:
             raise SimulationError(f"cannot go back in time: at t = {self.time} s, asked for {t} s")
-        # every call is a communication point: all inputs are sampled now (unchanged ones again)
-        if self._t_host > self._t_inputs_prev or self.model.n_steps == 0:
-            self._apply_inputs()
-            self._inputs_prev = self._inputs.copy()
-            self._t_inputs_prev = self._t_host
+        self._communication_point()
         try:
             while self.model.n_steps < n_target:
                 self.model.step()
@@ -178,6 +174,59 @@ class Simulator:
         if not math.isfinite(float(np.add.reduce(self.model.q))):      # NaN or inf anywhere in q
             raise SimulationError(f"the model diverged at t = {self.time:.6f} s (dt = {self.dt} s too large "
                                   f"for the {self.scenario.contact_model} model?)")
+
+    RECORD_CHUNK = 500     # targets per compiled call of record_outputs (its buffers' rows)
+
+    def record_outputs(self, times: np.ndarray, rows: np.ndarray, progress: Progress | None = None) -> None:
+        """For each k: advance_to(times[k]), then rows[k] = output_vector() — how simulate() records a run.
+        Where the model can (ConstraintCoupledModel.run_recorded: table contacts, Kalker's law, tangent
+        track) and the inputs are held, many steps and their outputs are one compiled call, with the same
+        results to the bit; a target that call cannot reach (an error, the irregularity's samples' end)
+        goes through advance_to, which then raises as it would have."""
+        k, n = 0, len(times)
+        if n and self.model.n_steps == 0:
+            self._communication_point()          # the first, as advance_to: the inputs applied, then held
+        while k < n:
+            chunk = np.asarray(times[k:k + self.RECORD_CHUNK], dtype=float)
+            reached = self._record_compiled(chunk, rows[k:k + chunk.size]) if self._compiled_recording(chunk) else 0
+            k += reached
+            if reached < chunk.size:
+                self.advance_to(times[k])
+                rows[k] = self.output_vector()
+                k += 1
+            if progress is not None:
+                progress.update(float(times[k - 1]))
+
+    def _compiled_recording(self, times: np.ndarray) -> bool:
+        """Whether targets ``times`` can be recorded in compiled calls: the model can, its inputs are
+        applied and held (no set_inputs since), and the times are finite and rise beyond the host's time."""
+        m = self.model
+        return (getattr(m, "compiled_run_ready", False) and self._inputs_held
+                and not self._inputs_changed and bool(np.isfinite(times).all()) and times[0] > self._t_host
+                and bool((np.diff(times) > 0.0).all()))
+
+    def _record_compiled(self, times: np.ndarray, rows: np.ndarray) -> int:
+        m = self.model
+        c = times.size
+        targets = np.floor(times / self.dt + 1e-6).astype(np.int64)          # as advance_to's grid point
+        wheel_table, H = np.empty((c, len(WHEEL_OUTPUT_KEYS), len(WHEEL_NAMES))), np.empty((c, 4))
+        rail, motion, x_c = np.empty((c, 3)), np.empty((c, 3, m.q.size)), np.empty(c)
+        reached = m.run_recorded(targets, wheel_table, H, rail, motion, x_c)
+        if reached:
+            _output_vectors(wheel_table, H, rail, motion, x_c, m.half_span, _PER_WHEEL_FLAT, m.carbody_sec_map,
+                            m.carbody_bogie_point_map, m.i_y, m.i_yaw, _I_CARBODY_Z, _I_CARBODY_Y, rows, reached)
+            # _communication_point's bookkeeping at each target (the inputs held: nothing else changes)
+            self._t_inputs_prev = float(times[reached - 2]) if reached > 1 else self._t_host
+            self._inputs_prev = self._inputs.copy()
+            self._t_host = float(times[reached - 1])
+        return reached
+
+    def _communication_point(self) -> None:
+        """Every advance_to is a communication point: all inputs are sampled now (unchanged ones again)."""
+        if self._t_host > self._t_inputs_prev or self.model.n_steps == 0:
+            self._apply_inputs()
+            self._inputs_prev = self._inputs.copy()
+            self._t_inputs_prev = self._t_host
 
     def get_state(self) -> dict:
         """Everything needed to continue bit-identically (model state and input history)."""
@@ -216,6 +265,18 @@ class Simulator:
         return _output_vector(table, _PER_WHEEL_FLAT, H, rail, m.q, m.qd, m.qdd, m.carbody_sec_map,
                               m.carbody_bogie_point_map, m.i_y, m.i_yaw, _I_CARBODY_Z, _I_CARBODY_Y, x_vehicle,
                               m.track_plane_acceleration(), float(curvature), float(cant), len(OUTPUT_NAMES))
+
+
+@kernel
+def _output_vectors(wheel_table, H, rail, motion, x_c, half_span, per_wheel_flat, sec_map, bogie_point_map, i_y,
+                    i_yaw, i_carbody_z, i_carbody_y, rows, count):
+    """rows[k] = Simulator.output_vector() for the first ``count`` targets ConstraintCoupledModel.run_recorded
+    recorded (its per-wheel tables, H, rail outputs, q, q̇, q̈ and x_c; tangent track: no curvature, cant or
+    frame acceleration)."""
+    for k in range(count):
+        rows[k] = _output_vector(wheel_table[k], per_wheel_flat, H[k], rail[k], motion[k, 0], motion[k, 1],
+                                 motion[k, 2], sec_map, bogie_point_map, i_y, i_yaw, i_carbody_z, i_carbody_y,
+                                 x_c[k] + half_span, 0.0, 0.0, 0.0, rows.shape[1])
 
 
 @kernel
@@ -309,11 +370,7 @@ def simulate(scenario: Scenario | str, overrides=None, stop_time: float | None =
     rows = np.empty((n + 1, len(OUTPUT_NAMES)))
     times = h * np.arange(n + 1)
     rows[0] = sim.output_vector()
-    bar = Progress(T, sys.stderr.isatty() if progress is None else progress)
-    for k in range(1, n + 1):
-        sim.advance_to(times[k])
-        rows[k] = sim.output_vector()
-        bar.update(times[k])
+    sim.record_outputs(times[1:], rows[1:], Progress(T, sys.stderr.isatty() if progress is None else progress))
     dtype = [("time", float)] + [(name, float) for name in OUTPUT_NAMES]
     result = np.empty(n + 1, dtype=dtype)
     result["time"] = times

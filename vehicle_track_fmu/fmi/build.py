@@ -86,7 +86,9 @@ def _build(slave_file: str, fmi: int, final: Path) -> Path:
 BUNDLE_IN_FMU = "resources/vtf_bundle/"
 # run in a child process: the staged bundle imported as the FMU imports it (under its BUNDLE_NAME, from the
 # per-user copy), with the installed package made unimportable, and the default scenario run over 2 m (its
-# contact table computed, not read from the disk cache: a new machine computes it, with kernels of its own)
+# contact table computed, not read from the disk cache: a new machine computes it, with kernels of its own),
+# stepped as the FMU steps it (advance_to and the outputs at each communication point; simulate() records
+# in compiled runs of many steps, kernels an FMU does not use)
 WARM_UP = """
 import json, sys
 from pathlib import Path
@@ -94,7 +96,11 @@ sys.modules["vehicle_track_fmu"] = None
 sys.path.insert(0, sys.argv[1])
 import vtf_bootstrap
 pkg = vtf_bootstrap.load_package(sys.argv[2])
-pkg.simulate(pkg.load_scenario("default", ["distance_m=2", "output_interval=2e-3"]))
+scenario = pkg.load_scenario("default", ["distance_m=2", "output_interval=2e-3"])
+sim = pkg.Simulator(scenario)
+for k in range(1, int(scenario.duration / scenario.output_interval) + 1):
+    sim.advance_to(k * scenario.output_interval)
+    sim.output_vector()
 print(json.dumps(str(Path(pkg.__file__).parent)))
 """
 

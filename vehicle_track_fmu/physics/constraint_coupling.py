@@ -54,7 +54,7 @@ from .coupled_system import ModelBreakdown, VehicleTrackSystem, _ellipse_axes, _
 from .creep import she_ratio
 from .track import GeneralizedAlphaTrack, _newmark_rates, _shape_functions, generalized_alpha_matrices
 from .vehicle import N_DOF
-from .wheel_rail import N_WHEELS, SIGMA, ContactForces, rail_point_row, resolve_forces
+from .wheel_rail import N_WHEELS, SIGMA, ContactForces, _wheel_outputs, rail_point_row, resolve_forces
 
 N_CONTACTS = N_ZONES * N_WHEELS     # per wheel: tread, flange root, flange face
 X, T, N, S = range(4)               # interface directions: longitudinal, tangent, normal, spin
@@ -302,6 +302,63 @@ class ConstraintCoupledModel(VehicleTrackSystem):
             self.timing["normal_and_creep"] += t2 - t1                   # the compiled calls, track solves included
             self.timing["track"] += t4 - t3                              # state update, outputs
 
+    @property
+    def compiled_run_ready(self) -> bool:
+        """Whether run_recorded takes its steps in one compiled call (_table_run): contacts from the table,
+        Kalker's creep law (with or without SHE), tangent track (no frames), no profiling."""
+        return (self.table_contact_ready and not self.creep.law.startswith("fastsim") and self.frame is None
+                and not self.profile)
+
+    def run_recorded(self, targets: np.ndarray, wheel_table: np.ndarray, H: np.ndarray, rail: np.ndarray,
+                     motion: np.ndarray, x_c: np.ndarray) -> int:
+        """step() to each step count ``targets[k]`` (non-decreasing, int64) in one compiled call, recording
+        each target's outputs in row k: output_rows' per-wheel table (21, 8), H (4,), rail outputs (3,),
+        then q, q̇, q̈ (3, 35) and x_c [m]. Returns the targets reached: fewer where a step needs step()
+        (it raises: a derailment, a breakdown, a singular solve; q not finite; the irregularity's samples
+        end) — the state is then that of the last step taken, so that step() goes on from there as it would
+        have. Only where compiled_run_ready."""
+        ga = self.track_stepper
+        inp = self.inputs
+        zero_irr = self.irregularity.is_zero or self.perfect_track
+        if zero_irr:
+            irr_rows, irr_start, irr_end = self._zero_irregularity_row, 0, 0
+        else:
+            k0 = self.irregularity_window(self.n_steps + 1)
+            irr_rows, irr_start = self._irr_cache, self._irr_start
+            irr_end = irr_start + min(self.IRR_CHUNK, self._irr_first_outside)
+            if k0 >= self._irr_first_outside:
+                return 0
+        tb = self._table_args if getattr(self, "_table_args", None) else self.table_contact_arguments()
+        tr = self.track
+        (reached, status, n_steps, x_w0, window, vehicle, lam, active, passes, fallbacks, last) = _table_run(
+            targets, self.n_steps, self.x_c0, self.V, self.dt, self.x_w0, self.L_window / 2 + self.a, self.a,
+            (self.u, self.v, self.acc, ga.f_prev), (self.q, self.qd, self.qdd, self.Fv_prev), self.lam, self.active,
+            irr_rows, irr_start, irr_end, zero_irr, inp.zero_irregularity, inp.irr_z, inp.irr_y, inp.irr_z_rate,
+            inp.irr_y_rate, inp.t_ref,
+            (self.Kv_inv, self.R_vehicle, self.vehicle_preload(), self.act_map, inp.actuator, self.af, self.beta,
+             self.gamma, self.z_static, self.wheel_dofs),
+            (self.x_wheel_rel, self.rail_index, tr.h, tr.nodes_per_rail, tr.epb, tr.block, tr.rail_block,
+             tr._shape_coefficients),
+            (self.curve_terms()[1], self.static_load, *tb, self.creep.shear_modulus, self.creep.friction,
+             self.creep.law == "kalker-she"),
+            (ga.chol, ga.envelope, ga.diag_inverse, *ga.rhs_pattern),
+            (self.cand_pos, self.G_cand, self.Gv, self.gamma / (self.beta * self.dt * self.V_creep), 1 - self.af,
+             MAX_ACTIVE_SET_PASSES, GAP_TOLERANCE, self.Kv_ws, self.ws_dofs, self.de_limit),
+            FORCE_BREAKDOWN * self.static_load, self._no_approach, self._output_table_fields,
+            wheel_table, H, rail, motion, x_c)
+        if n_steps > self.n_steps:
+            self.n_steps, self.x_w0 = n_steps, x_w0
+            self.t = n_steps * self.dt
+            self.x_c = self.x_c0 + self.V * self.t
+            self.u, self.v, self.acc, ga.f_prev = window
+            self.q, self.qd, self.qdd, self.Fv_prev = vehicle
+            self.lam, self.active = lam, active
+            self.active_set_passes = passes
+            self.active_set_fallbacks += fallbacks
+            values, J, J_omega, contact, rail_last, a_irr = last
+            self.record_table(values, J, J_omega, contact, self._no_approach, rail_last, a_irr)
+        return reached
+
     def _irregularity_acceleration(self, geo, irr, f):
         """a_irr = d²r/dt² at the moving contact point (8,): v² r_xx + 2 v ṡ r_xs + ṡ² r_ss + s̈ r_s.
 
@@ -510,6 +567,150 @@ def _table_step(q, qd, qdd, Kv_inv, R_vehicle, F0, act_map, actuator, F_prev, af
         gamma, nu, values[fields[6]], values[fields[7]], N_lin)
     return (values, J, J_omega, lam1, passes, fallback, N_max, q1, qd1, qdd1, F1, u1, v1, a1, load, contact,
             rail)
+
+
+
+# why _table_run stopped short of its last target (step() then takes over)
+RUN_COMPLETE, RUN_STEP_FAILED, RUN_BREAKDOWN, RUN_NOT_FINITE, RUN_IRREGULARITY_WINDOW = 0, 1, 2, 3, 4
+
+
+@kernel
+def _table_run(targets, n_steps, x_c0, V, dt, x_w0, shift_at, a_sleeper, window_state, vehicle_state, lam, active,
+               irr_rows, irr_start, irr_end, irr_held, inputs_zero, irr_z, irr_y, irr_z_rate, irr_y_rate, t_ref,
+               vehicle_constants, rail_shape_constants, contact_constants, track_constants, solve_constants,
+               force_limit, penetration, output_fields, wheel_table, H_out, rail_out, motion_out, x_c_out):
+    """The steps of ConstraintCoupledModel.step() to each step count ``targets[k]`` in one compiled call
+    (where the contacts come from the table, the creep law is Kalker's and the track is tangent), each
+    target's outputs recorded in row k: the per-wheel table (21, 8) and H (4,) of _wheel_outputs, the rail
+    outputs (3,), q, q̇, q̈ (3, 35), x_c [m]. Per step as step(): t = n Δt, x_c = x_c0 + V t, the window
+    moved one bay (``a_sleeper``) while x_c − x_w0 ≥ ``shift_at``, the irregularity's row n − irr_start
+    (row 0 where ``irr_held``) plus the host's first-order hold, _table_step, the breakdown check.
+    Stops before a step that raises or breaks down (the state that of the step before) and after a
+    target whose q is not finite, or at the first step past ``irr_end`` (the samples' end), so that
+    step() repeats what it cannot do and raises as it does. Returns the targets reached, why it stopped
+    (RUN_*), the state (n, x_w0, window arrays u, u̇, ü, f_prev, vehicle q, q̇, q̈, F_v, λ, active), the
+    last step's passes, the fallbacks, and the last step's record (table values, J, Jω, contact outputs,
+    rail outputs, a_irr; of the state given where no step was taken)."""
+    u, v, acc, f_prev = window_state
+    q, qd, qdd, F_prev = vehicle_state
+    block = rail_shape_constants[5]
+    static_load = contact_constants[1]
+    n_w, n_z = lam.shape[0], lam.shape[1]
+    f_e, f_s, f_d, f_r = output_fields
+    # the last step's record (the given state's where no step is taken: the caller keeps its own then)
+    values = np.zeros((1, n_w, n_z))
+    J = np.zeros((n_w, n_z, 3, 5))
+    J_omega = np.zeros((n_w, 3, 5))
+    contact = np.zeros((12, n_w, n_z))
+    rail = np.zeros(3)
+    a_irr = np.zeros(n_w)
+    passes, fallbacks = 0, 0
+    status = RUN_COMPLETE
+    reached = 0
+    V2 = V ** 2
+    for k in range(targets.size):
+        while n_steps < targets[k]:
+            n = n_steps + 1
+            if not irr_held and n >= irr_end:
+                status = RUN_IRREGULARITY_WINDOW
+                break
+            t = n * dt
+            x_c = x_c0 + V * t
+            u_s, v_s, acc_s, f_s_prev = u, v, acc, f_prev
+            x_w0_s = x_w0
+            while x_c - x_w0_s >= shift_at:                 # the window one bay forward (new arrays)
+                u_s, v_s = _shifted(u_s, block), _shifted(v_s, block)
+                acc_s, f_s_prev = _shifted(acc_s, block), _shifted(f_s_prev, block)
+                x_w0_s += a_sleeper
+            j = 0 if irr_held else n - irr_start
+            irr = irr_rows[:, j]
+            r, y = irr[0].copy(), irr[3].copy()
+            if not inputs_zero:                     # the host's irregularity, first-order hold
+                tau = t - t_ref
+                for w in range(n_w):
+                    r[w] = r[w] + irr_z[w] + irr_z_rate[w] * tau
+                    y[w] = y[w] + irr_y[w] + irr_y_rate[w] * tau
+            failed = False
+            try:
+                (values_n, J_n, J_omega_n, lam1, passes_n, fallback, N_max, q1, qd1, qdd1, F1, u1, v1, a1, load,
+                 contact_n, rail_n) = _run_step(
+                    (q, qd, qdd, F_prev), (u_s, v_s, acc_s, f_s_prev), lam, active, x_c, x_w0_s,
+                    (r, y, irr[4].copy(), irr_y_rate, irr[1].copy(), irr_z_rate), dt, vehicle_constants,
+                    rail_shape_constants, contact_constants, track_constants, solve_constants)
+            except Exception:
+                failed = True
+            if failed:
+                status = RUN_STEP_FAILED
+                break
+            if N_max > force_limit:                         # nothing of the step is kept
+                status = RUN_BREAKDOWN
+                break
+            n_steps, x_w0 = n, x_w0_s
+            q, qd, qdd, F_prev = q1, qd1, qdd1, F1
+            u, v, acc, f_prev = u1, v1, a1, load
+            lam = lam1.reshape((n_w, n_z, 4))
+            active = np.empty((n_w, n_z), np.bool_)
+            for w in range(n_w):
+                for z in range(n_z):
+                    active[w, z] = lam[w, z, N] > 0.0
+            passes = passes_n
+            fallbacks += fallback
+            values, J, J_omega, contact, rail = values_n, J_n, J_omega_n, contact_n, rail_n
+            a_irr = np.empty(n_w)
+            for w in range(n_w):
+                a_irr[w] = V2 * irr[2, w]
+        if status != RUN_COMPLETE:
+            break
+        q_sum = 0.0
+        for i in range(q.size):
+            q_sum += q[i]
+        if not math.isfinite(q_sum):
+            status = RUN_NOT_FINITE
+            break
+        # the target's outputs (ConstraintCoupledModel.output_rows from the step's record)
+        table, H = _wheel_outputs(contact[0], contact[5], contact[6], contact[1], contact[2], contact[7], contact[8],
+                                  contact[9], penetration, values[f_s], values[f_e], values[f_d], values[f_r],
+                                  static_load, a_irr)
+        wheel_table[k] = table
+        H_out[k] = H
+        rail_out[k] = rail
+        motion_out[k, 0], motion_out[k, 1], motion_out[k, 2] = q, qd, qdd
+        x_c_out[k] = x_c0 + V * (n_steps * dt)
+        reached = k + 1
+    return (reached, status, n_steps, x_w0, (u, v, acc, f_prev), (q, qd, qdd, F_prev), lam, active, passes,
+            fallbacks, (values, J, J_omega, contact, rail, a_irr))
+
+
+@kernel
+def _run_step(vehicle_state, window_state, lam, active, x_c, x_w0, irregularity, dt, vehicle_constants,
+              rail_shape_constants, contact_constants, track_constants, solve_constants):
+    """_table_step of _table_run's step from its grouped arguments (a call of few arguments: numba cannot
+    compile one of ~60 inside a try block)."""
+    q, qd, qdd, F_prev = vehicle_state
+    u, v, acc, f_prev = window_state
+    Kv_inv, R_vehicle, F0, act_map, actuator, af, beta, gamma, z_offset, wheel_dofs = vehicle_constants
+    x_wheel, rail_index, h, nodes_per_rail, epb, block, rail_block, coefficients = rail_shape_constants
+    irr_r, irr_y, irr_y_x, irr_y_rate, irr_r_x, irr_r_rate = irregularity
+    (frame_yaw_rate, static_load, stack, de0, de_step, roll0, roll_step, fields, head_height, R0, b0,
+     rail_half_spacing, speed, V_ref, r_roll, shear_modulus, friction, she) = contact_constants
+    chol, envelope, diag_inverse, indptr, indices, rhs_values = track_constants
+    cand_pos, G_cand, Gv, P, one_minus_af, max_passes, gap_tolerance, Kv_ws, ws_dofs, de_limit = solve_constants
+    return _table_step(q, qd, qdd, Kv_inv, R_vehicle, F0, act_map, actuator, F_prev, af, dt, beta, gamma, u, v, acc,
+                       z_offset, wheel_dofs, (x_c, x_w0, x_wheel, rail_index, h, nodes_per_rail, epb, block,
+                                              rail_block, coefficients),
+                       irr_r, irr_y, irr_y_x, irr_y_rate, irr_r_x, irr_r_rate, frame_yaw_rate, lam, static_load,
+                       stack, de0, de_step, roll0, roll_step, fields, head_height, R0, b0, rail_half_spacing, speed,
+                       V_ref, r_roll, shear_modulus, friction, she, chol, envelope, diag_inverse, indptr, indices,
+                       rhs_values, f_prev, active, cand_pos, G_cand, Gv, P, one_minus_af, max_passes, gap_tolerance,
+                       Kv_ws, ws_dofs, de_limit)
+
+
+@kernel
+def _shifted(arr, block):
+    """arr moved ``block`` entries towards its start, zeros behind (the track window one bay forward)."""
+    out = np.zeros(arr.size)
+    out[:arr.size - block] = arr[block:]
+    return out
 
 
 @kernel

@@ -212,6 +212,7 @@ class VehicleTrackSystem:
         self.rail_index = np.where(IS_LEFT, 0, 1)
         self.inputs = ExternalInputs()
         self._zeros8 = np.zeros(N_WHEELS)
+        self._zero_irregularity_row = np.zeros((8, 1, N_WHEELS))      # irregularity_window's rows, all zero
         self.perfect_track = False   # True while the static equilibrium is computed
         self._irr_cache, self._irr_start = None, 0
         self._last, self._rows, self._raw_store = {}, None, None
@@ -497,26 +498,34 @@ class VehicleTrackSystem:
         """F0 (gravity and suspension preload) plus, on curved track, the frames' loads of this step."""
         return self.F0 if self.frame is None else self.F0 + self.curve_terms()[0]
 
+    def irregularity_window(self, n: int) -> int:
+        """The row of step ``n`` in the irregularity at the wheels, sampled IRR_CHUNK steps at a time
+        (``_irr_cache``: r, r_x, r_xx, y, y_x, c, c_x, c_xx × (IRR_CHUNK, 8) from step ``_irr_start``; the
+        wheels' paths are known), sampled anew from step n where the samples do not hold it. Rows from
+        ``_irr_first_outside`` on have a wheel past the irregularity's range."""
+        k = n - self._irr_start
+        if self._irr_cache is None or not 0 <= k < self.IRR_CHUNK:
+            self._irr_start = n
+            steps = n + np.arange(self.IRR_CHUNK)
+            x_c = self.x_c0 + self.V * (steps * self.dt)
+            x = (x_c[:, None] + self.x_wheel_rel[None, :]).ravel()
+            spl = self.irregularity.spline
+            outside = ((x < spl.x_min) | (x > spl.x_max)).reshape(self.IRR_CHUNK, N_WHEELS).any(1)
+            self._irr_first_outside = int(np.argmax(outside)) if outside.any() else self.IRR_CHUNK
+            x = np.minimum(x, spl.x_max) if self.V > 0 else x
+            smp = self.irregularity.sample(x, np.tile(IS_LEFT, self.IRR_CHUNK))
+            self._irr_cache = np.stack([a.reshape(self.IRR_CHUNK, N_WHEELS) for a in
+                                        (smp.r, smp.r_x, smp.r_xx, smp.y, smp.y_x, smp.c, smp.c_x, smp.c_xx)])
+            k = 0
+        return k
+
     def irregularity_at_wheels(self):
         inp = self.inputs
         if self.irregularity.is_zero or self.perfect_track:
             z = self._zeros8
             s_r = s_rx = s_rxx = s_y = s_yx = s_c = s_cx = s_cxx = z
         else:
-            k = self.n_steps - self._irr_start
-            if self._irr_cache is None or not 0 <= k < self.IRR_CHUNK:
-                self._irr_start = self.n_steps
-                steps = self.n_steps + np.arange(self.IRR_CHUNK)
-                x_c = self.x_c0 + self.V * (steps * self.dt)
-                x = (x_c[:, None] + self.x_wheel_rel[None, :]).ravel()
-                spl = self.irregularity.spline
-                outside = ((x < spl.x_min) | (x > spl.x_max)).reshape(self.IRR_CHUNK, N_WHEELS).any(1)
-                self._irr_first_outside = int(np.argmax(outside)) if outside.any() else self.IRR_CHUNK
-                x = np.minimum(x, spl.x_max) if self.V > 0 else x
-                smp = self.irregularity.sample(x, np.tile(IS_LEFT, self.IRR_CHUNK))
-                self._irr_cache = np.stack([a.reshape(self.IRR_CHUNK, N_WHEELS) for a in
-                                            (smp.r, smp.r_x, smp.r_xx, smp.y, smp.y_x, smp.c, smp.c_x, smp.c_xx)])
-                k = 0
+            k = self.irregularity_window(self.n_steps)
             if k >= self._irr_first_outside:             # a wheel has run past the irregularity's range
                 self.irregularity.check_range(self.wheel_x())
             s_r, s_rx, s_rxx, s_y, s_yx, s_c, s_cx, s_cxx = self._irr_cache[:, k]
