@@ -8,7 +8,10 @@ drifts by tens of % within a minute; alternating makes the drift hit both alike)
 * setup cold   the first ``Simulator(load_scenario("example1"))`` in that process (kernel cache loads,
                contact table, track, irregularity);
 * setup warm   a second one in the same process (what remains without the one-time loads);
-* step         µs per 2 ms step of the constraint model with outputs every step (as ``simulate``);
+* step         µs per 2 ms step of the constraint model with outputs every step, through ``advance_to`` and
+               ``output_vector`` one target at a time (how an FMU or a host steps it);
+* step, run    the same as ``simulate()`` records a run: ``Simulator.record_outputs`` (compiled calls of many
+               steps where it applies; where a tree has no record_outputs, the loop simulate() had);
 * write        writing 10 s of results at 2 ms (5001 rows, every output) as CSV;
 * run 10 s     ``vehicle-track-fmu run example1 --no-plots`` wall time (10 s simulated), and its
                real-time factor;
@@ -55,12 +58,25 @@ s1 = time.perf_counter()
 step_us = (s1 - s0) / (sim2.model.n_steps - n0) * 1e6
 import numpy as np
 from vehicle_track_fmu.outputs import OUTPUT_NAMES
+sim3 = vtf.Simulator(vtf.load_scenario("example1"))
+times = 0.002 * np.arange(1, 526)
+rec_rows = np.empty((times.size, len(OUTPUT_NAMES)))
+def record(ts, rs):
+    if hasattr(sim3, "record_outputs"):
+        sim3.record_outputs(ts, rs)
+    else:
+        for k, tk in enumerate(ts):
+            sim3.advance_to(tk); rs[k] = sim3.output_vector()
+record(times[:25], rec_rows[:25])
+n0, s0 = sim3.model.n_steps, time.perf_counter()
+record(times[25:], rec_rows[25:])
+run_step_us = (time.perf_counter() - s0) / (sim3.model.n_steps - n0) * 1e6
 rows = np.zeros(5001, dtype=[("time", float)] + [(n, float) for n in OUTPUT_NAMES])
 with tempfile.TemporaryDirectory() as d:
     from vehicle_track_fmu.results import write_csv
     w0 = time.perf_counter(); write_csv(d + "/r.csv", rows); w1 = time.perf_counter()
 print(json.dumps({"import": t1 - t0, "setup cold": t2 - t1, "setup warm": t3 - t2, "step": step_us,
-                  "write": w1 - w0}))
+                  "step, run": run_step_us, "write": w1 - w0}))
 """
 
 FMU_CASE = r"""
@@ -124,7 +140,7 @@ def build(tree: Path, dest: Path) -> Path:
     return dest / "VehicleTrack.fmu"
 
 
-TARGETS = {"step": "≤ 140 µs", "run 10 s": "≤ 1.2 s", "run 5 m": "≤ 0.5 s", "fmu 1 s": "≤ 1.1 × package"}
+TARGETS = {"step, run": "≤ 140 µs", "run 10 s": "≤ 1.2 s", "run 5 m": "≤ 0.5 s", "fmu 1 s": "≤ 1.1 × package"}
 
 
 def main():

@@ -786,7 +786,7 @@ def _interface_compliance(k, Jw, Jr, cp, G_cand, Gv, one_minus_af):
     n_d = Jr.shape[3]
     S = np.zeros((4 * m, 4 * m))
     GJr = np.zeros((m * n_d, 2))          # K_eff⁻¹ J_railᵀ of contact j, rows over the elements of every i
-    GJw = np.zeros((5, 4))
+    GJw = np.zeros((Gv.shape[0], 5, 4))   # K_eff⁻¹ J_wheelᵀ of contact j on each wheelset's DOFs
     for j in range(m):
         wj, zj = k[j] // n_z, k[j] % n_z
         for i in range(j, m):                 # the rail part is symmetric: the blocks i ≥ j, mirrored
@@ -805,20 +805,22 @@ def _interface_compliance(k, Jw, Jr, cp, G_cand, Gv, one_minus_af):
                     S[4 * i + d, 4 * j + e] = one_minus_af * acc
                     if i != j:
                         S[4 * j + e, 4 * i + d] = one_minus_af * acc
-        for i in range(m):                    # the vehicle part, every block
-            wi, zi = k[i] // n_z, k[i] % n_z
-            Gij = Gv[wi // 2, wj // 2]
+        for b in range(Gv.shape[0]):          # the vehicle part, every block
+            Gbj = Gv[b, wj // 2]
             for p in range(5):
                 for e in range(4):
                     acc = 0.0
                     for q in range(5):
-                        acc += Gij[p, q] * Jw[wj, zj, e, q]
-                    GJw[p, e] = acc
+                        acc += Gbj[p, q] * Jw[wj, zj, e, q]
+                    GJw[b, p, e] = acc
+        for i in range(m):
+            wi, zi = k[i] // n_z, k[i] % n_z
+            G_i = GJw[wi // 2]
             for d in range(4):
                 for e in range(4):
                     acc = 0.0
                     for p in range(5):
-                        acc += Jw[wi, zi, d, p] * GJw[p, e]
+                        acc += Jw[wi, zi, d, p] * G_i[p, e]
                     S[4 * i + d, 4 * j + e] += one_minus_af * acc
     return S
 
@@ -1003,17 +1005,20 @@ def _gauss_solve(A, b):
                 A[col, c], A[piv, c] = A[piv, c], A[col, c]
             b[col], b[piv] = b[piv], b[col]
         inv = 1.0 / A[col, col]
+        pivot_row = A[col, col + 1:]
         for r in range(col + 1, n):
             f = A[r, col] * inv
             if f != 0.0:
-                for c in range(col + 1, n):
-                    A[r, c] -= f * A[col, c]
+                row = A[r, col + 1:]              # rows as views: the update loop vectorises (~20 % faster)
+                for c in range(row.size):
+                    row[c] -= f * pivot_row[c]
                 b[r] -= f * b[col]
     x = np.empty(n)
     for r in range(n - 1, -1, -1):
         acc = b[r]
+        row = A[r]
         for c in range(r + 1, n):
-            acc -= A[r, c] * x[c]
+            acc -= row[c] * x[c]
         x[r] = acc / A[r, r]
     return x
 
