@@ -126,3 +126,30 @@ def test_the_run_interpreted_equals_the_interpreted_step_by_step_path(monkeypatc
     sc = load_scenario("example1", ["distance_m=120"])
     times = 0.002 * np.arange(1, 13)
     _assert_same(_record(sc, times, True, monkeypatch), _record(sc, times, False, monkeypatch))
+
+
+def test_a_communication_step_of_several_steps_equals_step_by_step(monkeypatch):
+    """advance_to over a 10 ms communication step (five 2 ms steps) takes them in one compiled call; with a host
+    irregularity ramping from call to call (the first-order hold's rate inside the call) and an actuator force,
+    outputs and state are those of step() one by one."""
+    sc = load_scenario("example1", ["distance_m=120"])
+
+    def drive(compiled):
+        with monkeypatch.context() as mp:
+            if not compiled:
+                mp.setattr(SimulatorClass, "_run_compiled_to", lambda self, n: None)
+            sim = Simulator(sc)
+            rows = []
+            for k in range(1, 61):
+                sim.set_inputs({"ws1.L.irr_z": 2e-5 * np.sin(0.3 * k), "bogie2.R.F_act": 100.0 * k})
+                sim.advance_to(0.01 * k)
+                rows.append(sim.output_vector())
+            return np.array(rows), sim, None
+
+    calls = []
+    original = ConstraintCoupledModel.run_recorded
+    monkeypatch.setattr(ConstraintCoupledModel, "run_recorded",
+                        lambda self, *a: calls.append(1) or original(self, *a))
+    compiled = drive(True)
+    assert len(calls) == 60
+    _assert_same(compiled, drive(False))

@@ -166,7 +166,9 @@ class Simulator:
             raise SimulationError(f"cannot go back in time: at t = {self.time} s, asked for {t} s")
         self._communication_point()
         try:
-            while self.model.n_steps < n_target:
+            if n_target - self.model.n_steps > 1 and getattr(self.model, "compiled_run_ready", False):
+                self._run_compiled_to(n_target)
+            while self.model.n_steps < n_target:       # all of them, or what the compiled run left
                 self.model.step()
         except ModelBreakdown as exc:
             raise SimulationError(str(exc)) from None
@@ -220,6 +222,16 @@ class Simulator:
             self._inputs_prev = self._inputs.copy()
             self._t_host = float(times[reached - 1])
         return reached
+
+    def _run_compiled_to(self, n_target: int) -> None:
+        """The steps of a communication step longer than Δt in one compiled call (run_recorded, one target; what
+        it records there is not kept: output_vector reads the model's record of its last step). Where it
+        stops short, advance_to's step() takes the rest."""
+        buffers = getattr(self, "_one_target", None)
+        if buffers is None:
+            buffers = self._one_target = (np.empty((1, len(WHEEL_OUTPUT_KEYS), len(WHEEL_NAMES))), np.empty((1, 4)),
+                                          np.empty((1, 3)), np.empty((1, 3, self.model.q.size)), np.empty(1))
+        self.model.run_recorded(np.array([n_target], dtype=np.int64), *buffers)
 
     def _communication_point(self) -> None:
         """Every advance_to is a communication point: all inputs are sampled now (unchanged ones again)."""
