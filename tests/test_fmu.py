@@ -63,7 +63,7 @@ def test_the_first_instance_on_a_machine_loads_the_kernels_the_fmu_carries(fmu, 
     import zipfile
     with zipfile.ZipFile(fmu) as z:
         names = z.namelist()
-    assert any(n.startswith("resources/vtf_bundle/physics/__pycache__/constraint_coupling._table_step-")
+    assert any(n.startswith("resources/vtf_bundle/physics/__pycache__/constraint_coupling._run_step-")
                and n.endswith(".nbi") for n in names)
     assert any(n.startswith("resources/vtf_bundle/__pycache__/simulator._output_vector-") for n in names)
     script = ("import sys; sys.modules['vehicle_track_fmu'] = None; from fmpy import simulate_fmu; "

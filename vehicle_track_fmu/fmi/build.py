@@ -98,6 +98,7 @@ import vtf_bootstrap
 pkg = vtf_bootstrap.load_package(sys.argv[2])
 scenario = pkg.load_scenario("default", ["distance_m=2", "output_interval=2e-3"])
 sim = pkg.Simulator(scenario)
+sim.output_vector()                                  # the outputs at initialisation, as a host reads them
 for k in range(1, int(scenario.duration / scenario.output_interval) + 1):
     sim.advance_to(k * scenario.output_interval)
     sim.output_vector()

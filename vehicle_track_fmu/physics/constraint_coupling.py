@@ -54,7 +54,7 @@ from .coupled_system import ModelBreakdown, VehicleTrackSystem, _ellipse_axes, _
 from .creep import she_ratio
 from .track import GeneralizedAlphaTrack, _newmark_rates, _shape_functions, generalized_alpha_matrices
 from .vehicle import N_DOF
-from .wheel_rail import N_WHEELS, SIGMA, ContactForces, _wheel_outputs, rail_point_row, resolve_forces
+from .wheel_rail import N_WHEELS, SIGMA, ContactForces, rail_point_row, resolve_forces, table_wheel_outputs
 
 N_CONTACTS = N_ZONES * N_WHEELS     # per wheel: tread, flange root, flange face
 X, T, N, S = range(4)               # interface directions: longitudinal, tangent, normal, spin
@@ -190,9 +190,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         return nu, F, D * np.minimum(ratio, 1.0)[:, None, None]
 
     def _prediction_arguments(self, rail, irr) -> tuple:
-        """The arguments of _prediction (and the first ones of _table_step), in their order; ``rail``: the
-        rail interpolation (idx, Nw, Nv, Nphi) for _prediction, (the arguments of track._shape_functions,)
-        for _table_step, which interpolates itself (rail_shape_arguments)."""
+        """The arguments of _prediction, in their order; ``rail``: the rail interpolation (idx, Nw, Nv, Nphi)."""
         return (self.q, self.qd, self.qdd, self.Kv_inv, self.R_vehicle, self.vehicle_preload(), self.act_map,
                 self.inputs.actuator, self.Fv_prev, self.af, self.dt, self.beta, self.gamma, self.u, self.v, self.acc,
                 self.z_static, self.wheel_dofs, *rail, irr["r"], irr["y"], irr["y_x"], irr["y_rate_in"],
@@ -214,15 +212,14 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         P = gam / (beta * dt * self.V_creep)                            # displacement → creepage
         t1 = time.perf_counter() if prof else 0.0
         if self.table_contact_ready and not law.startswith("fastsim"):
-            # the whole step from the table in one compiled call (_table_step: the rail interpolation,
-            # _prediction, _contact_step)
-            pred_args = self._prediction_arguments((self.rail_shape_arguments(),), irr)
+            # the whole step from the table in one compiled call (_run_step → _table_step: the rail
+            # interpolation, _prediction, _contact_step)
             try:
                 (values, J, J_omega, lam, passes, fallback, N_max, q1, qd1, qdd1, F1, u1, v1, a1, load, contact,
-                 rail) = _table_step(
-                    *pred_args, ga.chol, ga.envelope, ga.diag_inverse, *ga.rhs_pattern, ga.f_prev, self.active,
-                    self.cand_pos, self.G_cand, self.Gv, P, 1 - af, MAX_ACTIVE_SET_PASSES, GAP_TOLERANCE, self.Kv_ws,
-                    self.ws_dofs, self.de_limit)
+                 rail, active) = _run_step(
+                    (self.q, self.qd, self.qdd, self.Fv_prev), (self.u, self.v, self.acc, ga.f_prev), self.lam,
+                    self.active, self.x_c, self.x_w0, (irr["r"], irr["y"], irr["y_x"], irr["y_rate_in"], irr["r_x"],
+                                                       irr["r_rate_in"]), dt, *self._step_groups())
             except WheelOffContactTable:
                 # again, to name the wheel and its shift
                 prediction = _prediction(*self._prediction_arguments(self.rail_interpolation(), irr))
@@ -286,9 +283,8 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         t3 = time.perf_counter() if prof else 0.0
         self.q, self.qd, self.qdd, self.Fv_prev = q1, qd1, qdd1, F1
         self.u, self.v, self.acc, ga.f_prev = u1, v1, a1, load
-        lam8 = lam.reshape(N_WHEELS, N_ZONES, 4)
-        self.lam = lam8
-        self.active = lam8[:, :, N] > 0
+        self.lam = lam.reshape(N_WHEELS, N_ZONES, 4)
+        self.active = active if geo is None else self.lam[:, :, N] > 0     # the table step returns it
         # outputs: forces, creepages at t_{n+1} (the linearisation's), contact ellipses at the new N
         if geo is None:
             self.record_table(values, J, J_omega, contact, self._no_approach, rail,
@@ -301,6 +297,28 @@ class ConstraintCoupledModel(VehicleTrackSystem):
             self.timing["contact_geometry"] += t1 - t0                   # window, interpolation, right-hand side
             self.timing["normal_and_creep"] += t2 - t1                   # the compiled calls, track solves included
             self.timing["track"] += t4 - t3                              # state update, outputs
+
+    def _step_groups(self) -> tuple:
+        """The table step's arguments besides state, window position and irregularity, in _run_step's groups:
+        the vehicle's (K_eff⁻¹, R, the preload, the actuators' map and forces, αf, β, γ, z at rest, the
+        wheels' DOFs), the rail interpolation's, the contacts' (the frame's yaw rate, the static load, the
+        table, G, μ, SHE), the track solve's (factor, envelope, inverted diagonal, right-hand-side pattern)
+        and the contact solve's. What cannot change after set-up is built once."""
+        fixed = getattr(self, "_fixed_groups", None)
+        if fixed is None:
+            ga, tr = self.track_stepper, self.track
+            fixed = self._fixed_groups = (
+                (self.x_wheel_rel, self.rail_index, tr.h, tr.nodes_per_rail, tr.epb, tr.block, tr.rail_block,
+                 tr._shape_coefficients),
+                (self.static_load, *self.table_contact_arguments(), self.creep.shear_modulus, self.creep.friction,
+                 self.creep.law == "kalker-she"),
+                (ga.chol, ga.envelope, ga.diag_inverse, *ga.rhs_pattern),
+                (self.cand_pos, self.G_cand, self.Gv, self.gamma / (self.beta * self.dt * self.V_creep), 1 - self.af,
+                 MAX_ACTIVE_SET_PASSES, GAP_TOLERANCE, self.Kv_ws, self.ws_dofs, self.de_limit))
+        rail_shape, contact_tail, track, solve = fixed
+        return ((self.Kv_inv, self.R_vehicle, self.vehicle_preload(), self.act_map, self.inputs.actuator, self.af,
+                 self.beta, self.gamma, self.z_static, self.wheel_dofs),
+                rail_shape, (self.curve_terms()[1], *contact_tail), track, solve)
 
     @property
     def compiled_run_ready(self) -> bool:
@@ -328,23 +346,11 @@ class ConstraintCoupledModel(VehicleTrackSystem):
             irr_end = irr_start + min(self.IRR_CHUNK, self._irr_first_outside)
             if k0 >= self._irr_first_outside:
                 return 0
-        tb = self._table_args if getattr(self, "_table_args", None) else self.table_contact_arguments()
-        tr = self.track
         (reached, status, n_steps, x_w0, window, vehicle, lam, active, passes, fallbacks, last) = _table_run(
             targets, self.n_steps, self.x_c0, self.V, self.dt, self.x_w0, self.L_window / 2 + self.a, self.a,
             (self.u, self.v, self.acc, ga.f_prev), (self.q, self.qd, self.qdd, self.Fv_prev), self.lam, self.active,
             irr_rows, irr_start, irr_end, zero_irr, inp.zero_irregularity, inp.irr_z, inp.irr_y, inp.irr_z_rate,
-            inp.irr_y_rate, inp.t_ref,
-            (self.Kv_inv, self.R_vehicle, self.vehicle_preload(), self.act_map, inp.actuator, self.af, self.beta,
-             self.gamma, self.z_static, self.wheel_dofs),
-            (self.x_wheel_rel, self.rail_index, tr.h, tr.nodes_per_rail, tr.epb, tr.block, tr.rail_block,
-             tr._shape_coefficients),
-            (self.curve_terms()[1], self.static_load, *tb, self.creep.shear_modulus, self.creep.friction,
-             self.creep.law == "kalker-she"),
-            (ga.chol, ga.envelope, ga.diag_inverse, *ga.rhs_pattern),
-            (self.cand_pos, self.G_cand, self.Gv, self.gamma / (self.beta * self.dt * self.V_creep), 1 - self.af,
-             MAX_ACTIVE_SET_PASSES, GAP_TOLERANCE, self.Kv_ws, self.ws_dofs, self.de_limit),
-            FORCE_BREAKDOWN * self.static_load, self._no_approach, self._output_table_fields,
+            inp.irr_y_rate, inp.t_ref, *self._step_groups(), FORCE_BREAKDOWN * self.static_load, self._no_approach, self._output_table_fields,
             wheel_table, H, rail, motion, x_c)
         if n_steps > self.n_steps:
             self.n_steps, self.x_w0 = n_steps, x_w0
@@ -540,10 +546,11 @@ def _table_step(q, qd, qdd, Kv_inv, R_vehicle, F0, act_map, actuator, F_prev, af
     """A whole step where the contacts come from the table and the creep law is Kalker's (with or without
     SHE), in one compiled call: _prediction, then _contact_step (what the step does in two calls for
     FASTSIM and call by call for the 3-D search); only what the model keeps is returned (the table values,
-    J, Jω, then _contact_step's λ, passes, fallback, max |N|, the new state and the outputs). ``rail_shape``:
+    J, Jω, then _contact_step's λ, passes, fallback, max |N|, the new state and the outputs, and the
+    contacts carrying load at t_{n+1}, N > 0 (8, 3)). ``rail_shape``:
     the arguments of track._shape_functions but the wheels' positions in the window, (x_c + x_wheel) − x_w0
-    for x_c, x_w0, x_wheel first (VehicleTrackSystem.rail_shape_arguments) — the rail interpolation under
-    the wheels is the call's first part."""
+    for x_c, x_w0, x_wheel first (_run_step builds it) — the rail interpolation under the wheels is the
+    call's first part."""
     x_c, x_w0, x_wheel, rail_index, h, nodes_per_rail, epb, block, rail_block, coefficients = rail_shape
     x_local = np.empty(x_wheel.size)
     for w in range(x_wheel.size):
@@ -565,8 +572,13 @@ def _table_step(q, qd, qdd, Kv_inv, R_vehicle, F0, act_map, actuator, F_prev, af
         q_pred, wheel_dofs, idx, u_pred, gap, active, cand_pos, G_cand, Gv, D, F, P, one_minus_af, max_passes,
         gap_tolerance, friction, sliding, direction, Kv_ws, F_known, ws_dofs, q, qd, qdd, u, v, acc, dt, beta,
         gamma, nu, values[fields[6]], values[fields[7]], N_lin)
+    n_w, n_z = lam.shape[0], lam.shape[1]
+    active1 = np.empty((n_w, n_z), np.bool_)          # the contacts carrying load at t_{n+1}
+    for w in range(n_w):
+        for z in range(n_z):
+            active1[w, z] = lam1[w * n_z + z, N] > 0.0
     return (values, J, J_omega, lam1, passes, fallback, N_max, q1, qd1, qdd1, F1, u1, v1, a1, load, contact,
-            rail)
+            rail, active1)
 
 
 
@@ -596,7 +608,6 @@ def _table_run(targets, n_steps, x_c0, V, dt, x_w0, shift_at, a_sleeper, window_
     block = rail_shape_constants[5]
     static_load = contact_constants[1]
     n_w, n_z = lam.shape[0], lam.shape[1]
-    f_e, f_s, f_d, f_r = output_fields
     # the last step's record (the given state's where no step is taken: the caller keeps its own then)
     values = np.zeros((1, n_w, n_z))
     J = np.zeros((n_w, n_z, 3, 5))
@@ -633,7 +644,7 @@ def _table_run(targets, n_steps, x_c0, V, dt, x_w0, shift_at, a_sleeper, window_
             failed = False
             try:
                 (values_n, J_n, J_omega_n, lam1, passes_n, fallback, N_max, q1, qd1, qdd1, F1, u1, v1, a1, load,
-                 contact_n, rail_n) = _run_step(
+                 contact_n, rail_n, active_n) = _run_step(
                     (q, qd, qdd, F_prev), (u_s, v_s, acc_s, f_s_prev), lam, active, x_c, x_w0_s,
                     (r, y, irr[4].copy(), irr_y_rate, irr[1].copy(), irr_z_rate), dt, vehicle_constants,
                     rail_shape_constants, contact_constants, track_constants, solve_constants)
@@ -648,11 +659,7 @@ def _table_run(targets, n_steps, x_c0, V, dt, x_w0, shift_at, a_sleeper, window_
             n_steps, x_w0 = n, x_w0_s
             q, qd, qdd, F_prev = q1, qd1, qdd1, F1
             u, v, acc, f_prev = u1, v1, a1, load
-            lam = lam1.reshape((n_w, n_z, 4))
-            active = np.empty((n_w, n_z), np.bool_)
-            for w in range(n_w):
-                for z in range(n_z):
-                    active[w, z] = lam[w, z, N] > 0.0
+            lam, active = lam1.reshape((n_w, n_z, 4)), active_n
             passes = passes_n
             fallbacks += fallback
             values, J, J_omega, contact, rail = values_n, J_n, J_omega_n, contact_n, rail_n
@@ -668,9 +675,7 @@ def _table_run(targets, n_steps, x_c0, V, dt, x_w0, shift_at, a_sleeper, window_
             status = RUN_NOT_FINITE
             break
         # the target's outputs (ConstraintCoupledModel.output_rows from the step's record)
-        table, H = _wheel_outputs(contact[0], contact[5], contact[6], contact[1], contact[2], contact[7], contact[8],
-                                  contact[9], penetration, values[f_s], values[f_e], values[f_d], values[f_r],
-                                  static_load, a_irr)
+        table, H = table_wheel_outputs(contact, values, output_fields, penetration, static_load, a_irr)
         wheel_table[k] = table
         H_out[k] = H
         rail_out[k] = rail

@@ -34,8 +34,7 @@ from .track_layout import CombinedLayout, TrackLayout, sampled_layout
 from .vehicle import N_DOF, Vehicle, dof
 from .wheel_rail import (IS_LEFT, N_WHEELS, SIGMA, WHEEL_NAMES, WHEELSET_OF_WHEEL, Y_SIDE, ContactForces, CreepModel,
                          WHEEL_OUTPUT_KEYS, WheelKinematics, _creepages, contact_point_jacobian, creepages,
-                         resolve_forces,
-                         _wheel_outputs, wheel_outputs, wheelset_generalised_forces)
+                         resolve_forces, table_wheel_outputs, wheel_outputs, wheelset_generalised_forces)
 
 TAPE_TO_BACK = 0.070        # m, tape circle to wheel back face (S1002, EN 13715)
 FLANGE_BACK_SPACING = 1.360  # m, back-to-back distance of the wheels (Manchester benchmark vehicle)
@@ -285,14 +284,6 @@ class VehicleTrackSystem:
     def rail_interpolation(self):
         """Interpolation (idx, Nw, Nv, Nphi) of the rail element under each of the eight wheels."""
         return self.track.rail_interpolation(self.wheel_x() - self.x_w0, self.rail_index)
-
-    def rail_shape_arguments(self) -> tuple:
-        """What a compiled step needs to interpolate the rail under the wheels itself (as rail_interpolation
-        does): x_c, x_w0, the wheels' x from the car body centre, their rails and the track's
-        track._shape_functions constants."""
-        tr = self.track
-        return (self.x_c, self.x_w0, self.x_wheel_rel, self.rail_index, tr.h, tr.nodes_per_rail, tr.epb, tr.block,
-                tr.rail_block, tr._shape_coefficients)
 
     def rail_prediction(self, idx):
         """The rail DOFs under the wheels u[idx], u̇[idx], ü[idx] (8, 10) at t_n and their Taylor
@@ -628,10 +619,8 @@ class VehicleTrackSystem:
             st = self._raw_store
             if st[0] == "table":
                 _, values, _, _, c, penetration, a_irr, rail = st
-                e, s, d, r = self._output_table_fields
-                # ContactForces' order: N, Fξ, Fη, Ms, fx, fy, fz, ξ, η, φ, a, b
-                table, H = _wheel_outputs(c[0], c[5], c[6], c[1], c[2], c[7], c[8], c[9], penetration,
-                                          values[s], values[e], values[d], values[r], self.static_load, a_irr)
+                table, H = table_wheel_outputs(c, values, self._output_table_fields, penetration, self.static_load,
+                                               a_irr)
             else:
                 f, geo, a_irr, rail = st
                 table, H = wheel_outputs(f, geo, self.static_load, a_irr)

@@ -258,6 +258,18 @@ def wheel_outputs(f: ContactForces, geo, static_load: float, a_irr):
 
 
 @kernel
+def table_wheel_outputs(contact, values, output_fields, penetration, static_load, a_irr):
+    """wheel_outputs of a step whose contacts came from the contact table in one compiled call: ``contact``
+    (12, 8, 3) in the order of ContactForces' fields but the penetration (N, Fξ, Fη, Ms, fx, fy, fz, ξ, η, φ, a,
+    b), the table ``values`` (field, 8, 3) with the fields of e_wheel, s_rail, δ and the rolling radius at
+    ``output_fields``."""
+    f_e, f_s, f_d, f_r = output_fields
+    return _wheel_outputs(contact[0], contact[5], contact[6], contact[1], contact[2], contact[7], contact[8],
+                          contact[9], penetration, values[f_s], values[f_e], values[f_d], values[f_r], static_load,
+                          a_irr)
+
+
+@kernel
 def _wheel_outputs(N, fy, fz, Fxi, Feta, xi, eta, spin, penetration, s_rail, e_wheel, delta, radius, static_load,
                    a_irr):
     n_w, n_z = N.shape
