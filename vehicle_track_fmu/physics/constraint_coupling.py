@@ -50,7 +50,8 @@ import numpy as np
 from .compiled import banded_right_hand_side, envelope_cholesky_solve, kernel
 from .contact_geometry import N_ZONES
 from ..config import Scenario
-from .coupled_system import ModelBreakdown, VehicleTrackSystem, _ellipse_axes, _rail_prediction, _table_contact
+from .coupled_system import (ModelBreakdown, VehicleTrackSystem, WheelOffContactTable, _ellipse_axes, _rail_prediction,
+                             _table_contact)
 from .creep import she_ratio
 from .track import GeneralizedAlphaTrack, _newmark_rates, _shape_functions, generalized_alpha_matrices
 from .vehicle import N_DOF
@@ -529,11 +530,6 @@ def _prediction(q, qd, qdd, Kv_inv, R_vehicle, F0, act_map, actuator, F_prev, af
     sliding, direction = _saturation(F, N_lin, friction)
     return (q_pred, q_star, F_known, u_pred, de, de_max, values, gap, dy, J, J_omega, N_lin, xi, eta, spin, a, b,
             nu, F, D, sliding, direction)
-
-
-class WheelOffContactTable(Exception):
-    """Raised by _table_step where a wheel's shift across its rail head leaves the contact table (the
-    step then names the wheel: Derailment)."""
 
 
 @kernel

@@ -40,6 +40,11 @@ TAPE_TO_BACK = 0.070        # m, tape circle to wheel back face (S1002, EN 13715
 FLANGE_BACK_SPACING = 1.360  # m, back-to-back distance of the wheels (Manchester benchmark vehicle)
 
 
+class WheelOffContactTable(Exception):
+    """Raised by a compiled table step where a wheel's shift across its rail head leaves the contact table
+    (the step then names the wheel: Derailment)."""
+
+
 @dataclass
 class ExternalInputs:
     """Inputs from outside (another FMU): per wheel (8,) added irregularity and per bogie side force."""
@@ -579,8 +584,7 @@ class VehicleTrackSystem:
         """Rail outputs under wheelset 1, left (RAIL_OUTPUT_KEYS): vertical and lateral acceleration (of
         the current track state) and the given vertical displacement there [m/s², m]."""
         idx, Nw, Nv, _ = interp
-        ai = self.acc[idx[0]]
-        return np.array([Nw[0] @ ai, Nv[0] @ ai, rail_w_ws1_L])
+        return _rail_outputs(Nw, Nv, idx, self.acc, rail_w_ws1_L)
 
     # ---- outputs ---------------------------------------------------------------------------
     def record(self, f, geo, irr, rail, a_irr=None):
@@ -793,6 +797,18 @@ def _ellipse_axes(a_unit, b_unit, N):
             scale = np.cbrt(max(N[w, z], 1.0))
             a[w, z], b[w, z] = a_unit[w, z] * scale, b_unit[w, z] * scale
     return a, b
+
+
+@kernel
+def _rail_outputs(Nw, Nv, idx, acc, rail_w_ws1_L):
+    """VehicleTrackSystem.rail_outputs: the rail's vertical and lateral acceleration under wheel 1 L from the
+    track accelerations ``acc``, and the given vertical displacement (3,)."""
+    rail = np.zeros(3)
+    for p in range(idx.shape[1]):
+        rail[0] += Nw[0, p] * acc[idx[0, p]]
+        rail[1] += Nv[0, p] * acc[idx[0, p]]
+    rail[2] = rail_w_ws1_L
+    return rail
 
 
 @kernel

@@ -31,11 +31,14 @@ import numpy as np
 
 from .compiled import kernel
 from ..config import Scenario
-from .coupled_system import VehicleTrackSystem, _ellipse_axes, _table_contact
+from .coupled_system import (VehicleTrackSystem, WheelOffContactTable, _ellipse_axes, _rail_load, _rail_outputs,
+                             _rail_prediction, _table_contact)
 from .normal_contact import hertz_force, zhai_coefficient
-from .track import NODE_DOF, GeneralizedAlphaTrack
+from .creep import LAW_CODES, lateral_creep_implicit
+from .track import NODE_DOF, GeneralizedAlphaTrack, _envelope_solve, _newmark_rates, _shape_functions, _track_rhs
 from .vehicle import N_DOF
-from .wheel_rail import SIGMA, ContactForces, WheelKinematics, rail_point_row, resolve_forces
+from .wheel_rail import (SIGMA, ContactForces, WheelKinematics, _wheelset_generalised_forces, rail_point_row,
+                         resolve_forces, wheelset_generalised_forces)
 
 
 class HertzCoupledModel(VehicleTrackSystem):
@@ -137,6 +140,9 @@ class HertzCoupledModel(VehicleTrackSystem):
         self.G_cc_stack = np.stack(G_cc)                      # (types, 10, 10)
 
     def step(self):
+        if self.table_contact_ready and not self.profile:
+            self._table_step()
+            return
         dt = self.dt
         prof = self.profile
         t0 = time.perf_counter() if prof else 0.0
@@ -158,15 +164,62 @@ class HertzCoupledModel(VehicleTrackSystem):
         t2 = time.perf_counter() if prof else 0.0
         self._advance_track(f, geo, dy, interp, v_pred, u_i, v_i, a_i)
         t3 = time.perf_counter() if prof else 0.0
-        F = self.vehicle_preload() + self.vehicle_load(f, geo) - self.C @ self.qd - self.K @ self.q
+        gen = wheelset_generalised_forces(f, geo.jacobian, geo.delta)
         self.qdd_prev = self.qdd
-        self.qdd = F * self.Minv
+        self.qdd = _vehicle_accelerations(self.vehicle_preload(), gen.ravel(), self.ws_dofs, self.act_map,
+                                          self.inputs.actuator, self.C, self.K, self.q, self.qd, self.Minv)
         t4 = time.perf_counter() if prof else 0.0
         self.record(f, geo, irr, self.rail_outputs(interp, kin.rail_w[0]))
         if prof:
             self.timing["other"] += (t1 - t0) + (time.perf_counter() - t4)
             self.timing["track"] += t3 - t2
             self.timing["vehicle"] += t4 - t3
+
+    def _table_step(self):
+        """step() where the contacts come from the contact table: the whole step in one compiled call
+        (_hertz_table_step: the same steps as below, with the vehicle's matrix products as loops)."""
+        self.n_steps += 1
+        self.t = self.n_steps * self.dt
+        self.x_c = self.x_c0 + self.V * self.t
+        ga = self.track_stepper
+        self.u, self.v, self.acc, ga.f_prev = self.shifted_window([self.u, self.v, self.acc, ga.f_prev])
+        irr = self.irregularity_at_wheels()
+        try:
+            (q1, qd1, qdd1, u1, v1, a1, load, values, J, J_omega, contact, pen, rail) = _hertz_table_step(
+                (self.q, self.qd, self.qdd, self.qdd_prev), (self.u, self.v, self.acc, ga.f_prev), self.first, self.x_c,
+                self.x_w0, (irr["r"], irr["y"], irr["y_x"], irr["y_rate_in"], irr["r_x"], irr["r_rate_in"]), self.dt,
+                *self._step_groups())
+        except WheelOffContactTable:
+            # again, to name the wheel and its shift (Derailment), from the state as step() leaves it then
+            self.q, self.qd = _explicit_vehicle_update(self.q, self.qd, self.qdd, self.qdd_prev, self.dt, self.first)
+            self.first = False
+            interp = self.rail_interpolation()
+            _, _, _, u_pred, v_pred = self.rail_prediction(interp[0])
+            self._contact(self.q, self.qd, u_pred, v_pred, interp)
+            raise
+        self.first = False
+        self.q, self.qd, self.qdd_prev, self.qdd = q1, qd1, self.qdd, qdd1
+        self.u, self.v, self.acc, ga.f_prev = u1, v1, a1, load
+        self.record_table(values, J, J_omega, contact, pen, rail, self.V ** 2 * irr["r_xx"])
+
+    def _step_groups(self) -> tuple:
+        """_hertz_table_step's arguments besides state, window position and irregularity, in its groups (what
+        cannot change after set-up built once)."""
+        fixed = getattr(self, "_fixed_groups", None)
+        if fixed is None:
+            ga, tr = self.track_stepper, self.track
+            law = self.creep.law
+            fixed = self._fixed_groups = (
+                (self.x_wheel_rel, self.rail_index, tr.h, tr.nodes_per_rail, tr.epb, tr.block, tr.rail_block,
+                 tr._shape_coefficients),
+                (*self.table_contact_arguments(), self.sc.normal_contact == "hertz-zhai", self.conical, self.de_limit),
+                (ga.chol, ga.envelope, ga.diag_inverse, *ga.rhs_pattern, ga.af, ga.beta, ga.gamma, ga.c0,
+                 self.G_cc_stack, self.G_local_stack, self.G_row0),
+                (LAW_CODES[law], self.creep.shear_modulus, self.creep.friction, self.creep.FASTSIM_CELLS,
+                 0 if law.startswith("fastsim") else self.NEWTON_ITERATIONS, self.CREEP_ITERATIONS, self.V_creep))
+        rail_shape, contact_tail, track, creep = fixed
+        return ((self.Minv, self.C, self.K, self.vehicle_preload(), self.act_map, self.inputs.actuator, self.z_static,
+                 self.wheel_dofs, self.ws_dofs), rail_shape, (self.curve_terms()[1], *contact_tail), track, creep)
 
     CREEP_ITERATIONS = 12
     NEWTON_ITERATIONS = 3
@@ -204,6 +257,120 @@ class HertzCoupledModel(VehicleTrackSystem):
         v1, a1 = ga.finish(self.u, self.v, self.acc, u1, load)
         f.fx, f.fy, f.fz = resolve_forces(f.N, f.Fxi, f.Feta, f.Ms, geo.delta)
         self.u, self.v, self.acc = u1, v1, a1
+
+
+
+@kernel
+def _vehicle_accelerations(F0, gen, ws_dofs, act_map, actuator, C, K, q, qd, Minv):
+    """q̈ = M⁻¹ (F0 + the contact loads ``gen`` on the wheelset DOFs ``ws_dofs`` + the actuators' loads
+    − C q̇ − K q) (35,); the actuator pushes the car body up (−z), the bogie down."""
+    n = q.size
+    F = np.zeros(n)
+    for j in range(gen.size):
+        F[ws_dofs[j]] = gen[j]
+    qdd = np.empty(n)
+    for i in range(n):
+        act = 0.0
+        for s in range(actuator.size):
+            act += act_map[s, i] * -actuator[s]
+        damping, stiffness = 0.0, 0.0
+        for j in range(n):
+            damping += C[i, j] * qd[j]
+            stiffness += K[i, j] * q[j]
+        qdd[i] = (F0[i] + (F[i] + act) - damping - stiffness) * Minv[i]
+    return qdd
+
+
+@kernel
+def _explicit_vehicle_update(q, qd, qdd, qdd_prev, dt, first):
+    """Zhai's explicit two-step formulas (the module's docstring): q, q̇ at t_{n+1} (ψ = φ = 1/2, 0 on the
+    first step), term by term as numpy evaluates them."""
+    c = 0.0 if first else 0.5
+    dt2 = dt ** 2
+    q1, qd1 = np.empty(q.size), np.empty(q.size)
+    for i in range(q.size):
+        q1[i] = q[i] + qd[i] * dt + (0.5 + c) * qdd[i] * dt2 - c * qdd_prev[i] * dt2
+        qd1[i] = qd[i] + (1 + c) * qdd[i] * dt - c * qdd_prev[i] * dt
+    return q1, qd1
+
+
+@kernel
+def _hertz_table_step(vehicle_state, window_state, first, x_c, x_w0, irregularity, dt, vehicle_constants,
+                      rail_shape_constants, contact_constants, track_constants, creep_constants):
+    """HertzCoupledModel.step() in one compiled call where the contacts come from the table: the vehicle's
+    explicit update, the rail interpolation under the wheels and its Taylor prediction, the contacts and
+    their Hertz forces there (_hertz_table_contact), the track's generalized-α step under the normal forces
+    with the lateral creep solved implicitly with the rail (HertzCoupledModel._advance_track), the forces in
+    the track frame, and the vehicle's accelerations q̈ = M⁻¹ (F0 + contact and actuator loads − C q̇ − K q).
+    Returns q, q̇, q̈, u, u̇, ü and the track load at t_{n+1}, the table values, J, Jω, the contact outputs
+    (12, 8, 3) in ContactForces' order, the penetration (8, 3) and the rail outputs (3,) under wheel 1 L."""
+    q, qd, qdd, qdd_prev = vehicle_state
+    u, v, acc, f_prev = window_state
+    Minv, C, K, F0, act_map, actuator, z_offset, wheel_dofs, ws_dofs = vehicle_constants
+    x_wheel, rail_index, h, nodes_per_rail, epb, block, rail_block, coefficients = rail_shape_constants
+    irr_r, irr_y, irr_y_x, irr_y_rate, irr_r_x, irr_r_rate = irregularity
+    (frame_yaw_rate, stack, de0, de_step, roll0, roll_step, fields, head_height, R0, b0, rail_half_spacing, speed,
+     V_ref, r_roll, zhai, conical, de_limit) = contact_constants
+    (chol, envelope, diag_inverse, indptr, indices, rhs_values, af, beta, gamma, c0, G_cc_stack, G_local_stack,
+     G_row0) = track_constants
+    law, shear_modulus, friction, n_cells, newton_iterations, bracket_iterations, V_creep = creep_constants
+    q1, qd1 = _explicit_vehicle_update(q, qd, qdd, qdd_prev, dt, first)
+    # the rail under the wheels, and its explicit Taylor predictor for the wheel–rail forces
+    x_local = np.empty(x_wheel.size)
+    for w in range(x_wheel.size):
+        x_local[w] = (x_c + x_wheel[w]) - x_w0
+    idx, shape = _shape_functions(x_local, rail_index, h, nodes_per_rail, epb, block, rail_block, coefficients)
+    Nw, Nv, Nphi = shape[0], shape[1], shape[2]
+    u_i, v_i, a_i, u_pred, v_pred = _rail_prediction(u, v, acc, idx, dt)
+    (k, de, de_max, values, gap, dy, J, J_omega, xi, eta, spin, N, pen, a, b, fx, fy, fz) = _hertz_table_contact(
+        q1, qd1, z_offset, wheel_dofs, Nw, Nv, Nphi, u_pred, v_pred, irr_r, irr_y, irr_y_x, irr_y_rate, irr_r_x,
+        irr_r_rate, frame_yaw_rate, stack, de0, de_step, roll0, roll_step, fields, head_height, R0, b0,
+        rail_half_spacing, speed, V_ref, r_roll, zhai, conical)
+    if de_max > de_limit:
+        raise WheelOffContactTable("a wheel left the contact table")
+    delta = values[fields[3]]
+    n_w, n_z = delta.shape
+    n_d = idx.shape[1]
+    # the track (HertzCoupledModel._advance_track): Newmark's known parts at the contact DOFs
+    gdc = gamma * dt * c0
+    u_hat, v_tilde = np.empty((n_w, n_d)), np.empty((n_w, n_d))
+    for w in range(n_w):
+        for p in range(n_d):
+            u_hat[w, p] = u_i[w, p] + dt * v_i[w, p] + dt * dt * (0.5 - beta) * a_i[w, p]
+            v_tilde[w, p] = v_i[w, p] + dt * (1 - gamma) * a_i[w, p]
+    load = _rail_load(fy, fz, dy, head_height, idx, Nw, Nv, Nphi, u.size)     # the normal forces only
+    rhs = _track_rhs(indptr, indices, rhs_values, u, v, acc, af, f_prev)
+    for i in range(rhs.size):
+        rhs[i] += (1 - af) * load[i]
+    u_star = _envelope_solve(chol, envelope, diag_inverse, rhs)
+    etype, row0 = np.empty(n_w, np.int64), np.empty(n_w, np.int64)
+    u_star_i = np.empty((n_w, n_d))
+    for w in range(n_w):
+        etype[w] = rail_index[w] * epb + ((idx[w, 0] % block) % rail_block) // NODE_DOF
+        row0[w] = (idx[w, 0] // block) * block + G_row0
+        for p in range(n_d):
+            u_star_i[w, p] = u_star[idx[w, p]]
+    B, mobility, eta0, mobility_cross = _rail_tangent_response(
+        delta, dy, Nw, Nv, Nphi, head_height, G_cc_stack, etype, u_star_i, u_hat, v_tilde, v_pred, eta,
+        (1 - af) * gdc, gdc, V_creep)
+    f_c = fields[6] + 3                        # Kalker's C11, C22, C23, C33 after a_unit, b_unit, G_exact
+    Fxi, Feta, Ms, eta = lateral_creep_implicit(law, xi, spin, N, a, b, values[f_c], values[f_c + 1],
+                                                values[f_c + 2], values[f_c + 3], shear_modulus, friction, n_cells,
+                                                eta0, mobility, newton_iterations, bracket_iterations, mobility_cross)
+    u1 = _apply_rail_creep(u_star, load, Feta, B, G_local_stack, etype, row0, idx, 1 - af)   # the rail takes −Fη
+    v1, a1 = _newmark_rates(u, v, acc, u1, dt, beta, gamma)
+    fx, fy, fz = resolve_forces(N, Fxi, Feta, Ms, delta)
+    gen = _wheelset_generalised_forces(fx, fy, fz, Ms, J, J_omega, delta).ravel()
+    qdd1 = _vehicle_accelerations(F0, gen, ws_dofs, act_map, actuator, C, K, q1, qd1, Minv)
+    contact = np.empty((12, n_w, n_z))
+    for w in range(n_w):
+        for z in range(n_z):
+            (contact[0, w, z], contact[1, w, z], contact[2, w, z], contact[3, w, z], contact[4, w, z],
+             contact[5, w, z], contact[6, w, z]) = N[w, z], Fxi[w, z], Feta[w, z], Ms[w, z], fx[w, z], fy[w, z], fz[w, z]
+            (contact[7, w, z], contact[8, w, z], contact[9, w, z], contact[10, w, z],
+             contact[11, w, z]) = xi[w, z], eta[w, z], spin[w, z], a[w, z], b[w, z]
+    rail = _rail_outputs(Nw, Nv, idx, a1, k[9][0])
+    return q1, qd1, qdd1, u1, v1, a1, load, values, J, J_omega, contact, pen, rail
 
 
 @kernel
