@@ -1,6 +1,6 @@
-"""simulate() records a constraint-model run in compiled calls of many steps (ConstraintCoupledModel.run_recorded,
-Simulator.record_outputs); each must give what advance_to + output_vector give target by target, to the bit,
-and stop where the step-by-step path stops, with its error.
+"""simulate() records a run in compiled calls of many steps (the models' run_recorded, Simulator.record_outputs);
+each must give what advance_to + output_vector give target by target, to the bit, and stop where the
+step-by-step path stops, with its error.
 
 The reference is the step-by-step path of the same code (record_outputs with the compiled run switched off),
 so these tests show that the compiled loop repeats step()'s bookkeeping exactly — window shifts, the
@@ -35,8 +35,10 @@ def _record(scenario, times, compiled: bool, monkeypatch, before=None):
 
 def _state(sim):
     m = sim.model
-    return (m.n_steps, m.x_w0, m.q, m.qd, m.qdd, m.Fv_prev, m.u, m.v, m.acc, m.track_stepper.f_prev, m.lam, m.active,
-            m.active_set_passes, m.active_set_fallbacks, sim._t_host, sim._t_inputs_prev)
+    own = ((m.Fv_prev, m.lam, m.active, m.active_set_passes, m.active_set_fallbacks) if hasattr(m, "lam")
+           else (m.qdd_prev, m.first))                                     # the constraint model's, the Hertz model's
+    return (m.n_steps, m.x_w0, m.q, m.qd, m.qdd, m.u, m.v, m.acc, m.track_stepper.f_prev, *own, sim._t_host,
+            sim._t_inputs_prev)
 
 
 def _assert_same(a, b):
@@ -108,12 +110,32 @@ def test_running_past_the_irregularity_stops_with_the_same_error(monkeypatch):
     _assert_same(compiled, _record(sc, times, False, monkeypatch))
 
 
+def test_the_hertz_model_s_compiled_run_equals_its_step_by_step_path(monkeypatch):
+    """The Hertz model at 1e-4 s, outputs every 2 ms (20 steps a target), small sample windows (IRR_CHUNK 150
+    steps: the runs stop inside targets and step() takes the rest), Kalker and FASTSIM: rows and state
+    identical."""
+    from vehicle_track_fmu.physics.hertz_coupling import HertzCoupledModel
+    monkeypatch.setattr(HertzCoupledModel, "IRR_CHUNK", 150)
+    calls = []
+    original = HertzCoupledModel.run_recorded
+    monkeypatch.setattr(HertzCoupledModel, "run_recorded", lambda self, *a: calls.append(1) or original(self, *a))
+    times = 0.002 * np.arange(1, 61)
+    for law in ("kalker-she", "fastsim-parabolic"):
+        sc = load_scenario("example1", ['contact_model="hertz"', "dt=1e-4", "distance_m=60", f'creep_law="{law}"'])
+        calls.clear()
+        compiled = _record(sc, times, True, monkeypatch)
+        assert len(calls) > 5
+        _assert_same(compiled, _record(sc, times, False, monkeypatch))
+
+
 def test_simulate_falls_back_where_the_compiled_run_does_not_apply(monkeypatch):
-    """The Hertz model, FASTSIM and curved track record step by step (run_recorded is never called) and give
-    what they gave."""
-    monkeypatch.setattr(ConstraintCoupledModel, "run_recorded", lambda *a: pytest.fail("compiled run used"))
-    for name, extra in (("example1", ['contact_model="hertz"', "dt=1e-4"]), ("example1", ['creep_law="fastsim-parabolic"']),
-                        ("curve_r2800", [])):
+    """The constraint model with FASTSIM and both models on curved track record step by step (run_recorded is
+    never called) and give what they gave."""
+    from vehicle_track_fmu.physics.hertz_coupling import HertzCoupledModel
+    for cls in (ConstraintCoupledModel, HertzCoupledModel):
+        monkeypatch.setattr(cls, "run_recorded", lambda *a: pytest.fail("compiled run used"))
+    for name, extra in (("example1", ['creep_law="fastsim-parabolic"']), ("curve_r2800", []),
+                        ("curve_r2800", ['contact_model="hertz"', "dt=1e-4"])):
         res = simulate(load_scenario(name, extra), stop_time=0.02, progress=False)
         assert res.size > 5 and np.isfinite(res["ws1.L.Q"]).all()
 

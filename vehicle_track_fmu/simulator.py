@@ -181,8 +181,8 @@ class Simulator:
 
     def record_outputs(self, times: np.ndarray, rows: np.ndarray, progress: Progress | None = None) -> None:
         """For each k: advance_to(times[k]), then rows[k] = output_vector() — how simulate() records a run.
-        Where the model can (ConstraintCoupledModel.run_recorded: table contacts, Kalker's law, tangent
-        track) and the inputs are held, many steps and their outputs are one compiled call, with the same
+        Where the model can (its run_recorded: table contacts on tangent track; for the constraint model
+        Kalker's law) and the inputs are held, many steps and their outputs are one compiled call, with the same
         results to the bit; a target that call cannot reach (an error, the irregularity's samples' end)
         goes through advance_to, which then raises as it would have."""
         k, n = 0, len(times)
@@ -282,7 +282,7 @@ class Simulator:
 @kernel
 def _output_vectors(wheel_table, H, rail, motion, x_c, half_span, per_wheel_flat, sec_map, bogie_point_map, i_y,
                     i_yaw, i_carbody_z, i_carbody_y, rows, count):
-    """rows[k] = Simulator.output_vector() for the first ``count`` targets ConstraintCoupledModel.run_recorded
+    """rows[k] = Simulator.output_vector() for the first ``count`` targets a model's run_recorded
     recorded (its per-wheel tables, H, rail outputs, q, q̇, q̈ and x_c; tangent track: no curvature, cant or
     frame acceleration)."""
     for k in range(count):

@@ -87,8 +87,9 @@ BUNDLE_IN_FMU = "resources/vtf_bundle/"
 # run in a child process: the staged bundle imported as the FMU imports it (under its BUNDLE_NAME, from the
 # per-user copy), with the installed package made unimportable, and the default scenario run over 2 m (its
 # contact table computed, not read from the disk cache: a new machine computes it, with kernels of its own),
-# stepped as the FMU steps it (advance_to and the outputs at each communication point; simulate() records
-# in compiled runs of many steps, kernels an FMU does not use)
+# stepped as the FMU steps it (advance_to and the outputs at each communication point, and once over a
+# communication step of several internal steps, which takes them in one compiled run; simulate()'s recording
+# kernels an FMU does not use)
 WARM_UP = """
 import json, sys
 from pathlib import Path
@@ -102,6 +103,8 @@ sim.output_vector()                                  # the outputs at initialisa
 for k in range(1, int(scenario.duration / scenario.output_interval) + 1):
     sim.advance_to(k * scenario.output_interval)
     sim.output_vector()
+sim.advance_to(sim.time + 3 * scenario.dt)       # a communication step of several steps: one compiled run
+sim.output_vector()
 print(json.dumps(str(Path(pkg.__file__).parent)))
 """
 

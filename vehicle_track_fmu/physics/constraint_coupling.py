@@ -50,8 +50,10 @@ import numpy as np
 from .compiled import banded_right_hand_side, envelope_cholesky_solve, kernel
 from .contact_geometry import N_ZONES
 from ..config import Scenario
-from .coupled_system import (ModelBreakdown, VehicleTrackSystem, WheelOffContactTable, _ellipse_axes, _rail_prediction,
-                             _table_contact)
+from .coupled_system import (RUN_BREAKDOWN, RUN_COMPLETE, RUN_IRREGULARITY_WINDOW, RUN_NOT_FINITE, RUN_STEP_FAILED,
+                             ModelBreakdown, VehicleTrackSystem, WheelOffContactTable, _ellipse_axes, _rail_prediction,
+                             _table_contact, run_empty_record, run_record, run_samples_hold,
+                             run_step_inputs)
 from .creep import she_ratio
 from .track import GeneralizedAlphaTrack, _newmark_rates, _shape_functions, generalized_alpha_matrices
 from .vehicle import N_DOF
@@ -336,28 +338,14 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         (it raises: a derailment, a breakdown, a singular solve; q not finite; the irregularity's samples
         end) — the state is then that of the last step taken, so that step() goes on from there as it would
         have. Only where compiled_run_ready."""
-        ga = self.track_stepper
-        inp = self.inputs
-        zero_irr = self.irregularity.is_zero or self.perfect_track
-        if zero_irr:
-            irr_rows, irr_start, irr_end = self._zero_irregularity_row, 0, 0
-        else:
-            k0 = self.irregularity_window(self.n_steps + 1)
-            irr_rows, irr_start = self._irr_cache, self._irr_start
-            irr_end = irr_start + min(self.IRR_CHUNK, self._irr_first_outside)
-            if k0 >= self._irr_first_outside:
-                return 0
+        run = self.run_arguments()
+        if run is None:
+            return 0
         (reached, status, n_steps, x_w0, window, vehicle, lam, active, passes, fallbacks, last) = _table_run(
-            targets, self.n_steps, self.x_c0, self.V, self.dt, self.x_w0, self.L_window / 2 + self.a, self.a,
-            (self.u, self.v, self.acc, ga.f_prev), (self.q, self.qd, self.qdd, self.Fv_prev), self.lam, self.active,
-            irr_rows, irr_start, irr_end, zero_irr, inp.zero_irregularity, inp.irr_z, inp.irr_y, inp.irr_z_rate,
-            inp.irr_y_rate, inp.t_ref, *self._step_groups(), FORCE_BREAKDOWN * self.static_load, self._no_approach, self._output_table_fields,
+            targets, *run, (self.q, self.qd, self.qdd, self.Fv_prev), self.lam, self.active, *self._step_groups(), FORCE_BREAKDOWN * self.static_load, self._no_approach, self._output_table_fields,
             wheel_table, H, rail, motion, x_c)
         if n_steps > self.n_steps:
-            self.n_steps, self.x_w0 = n_steps, x_w0
-            self.t = n_steps * self.dt
-            self.x_c = self.x_c0 + self.V * self.t
-            self.u, self.v, self.acc, ga.f_prev = window
+            self.commit_run(n_steps, x_w0, window)
             self.q, self.qd, self.qdd, self.Fv_prev = vehicle
             self.lam, self.active = lam, active
             self.active_set_passes = passes
@@ -578,14 +566,8 @@ def _table_step(q, qd, qdd, Kv_inv, R_vehicle, F0, act_map, actuator, F_prev, af
 
 
 
-# why _table_run stopped short of its last target (step() then takes over)
-RUN_COMPLETE, RUN_STEP_FAILED, RUN_BREAKDOWN, RUN_NOT_FINITE, RUN_IRREGULARITY_WINDOW = 0, 1, 2, 3, 4
-
-
 @kernel
-def _table_run(targets, n_steps, x_c0, V, dt, x_w0, shift_at, a_sleeper, window_state, vehicle_state, lam, active,
-               irr_rows, irr_start, irr_end, irr_held, inputs_zero, irr_z, irr_y, irr_z_rate, irr_y_rate, t_ref,
-               vehicle_constants, rail_shape_constants, contact_constants, track_constants, solve_constants,
+def _table_run(targets, n_steps, x_w0, window, timing, samples, vehicle_state, lam, active, vehicle_constants, rail_shape_constants, contact_constants, track_constants, solve_constants,
                force_limit, penetration, output_fields, wheel_table, H_out, rail_out, motion_out, x_c_out):
     """The steps of ConstraintCoupledModel.step() to each step count ``targets[k]`` in one compiled call
     (where the contacts come from the table, the creep law is Kalker's and the track is tangent), each
@@ -599,51 +581,27 @@ def _table_run(targets, n_steps, x_c0, V, dt, x_w0, shift_at, a_sleeper, window_
     (RUN_*), the state (n, x_w0, window arrays u, u̇, ü, f_prev, vehicle q, q̇, q̈, F_v, λ, active), the
     last step's passes, the fallbacks, and the last step's record (table values, J, Jω, contact outputs,
     rail outputs, a_irr; of the state given where no step was taken)."""
-    u, v, acc, f_prev = window_state
     q, qd, qdd, F_prev = vehicle_state
     block = rail_shape_constants[5]
     static_load = contact_constants[1]
     n_w, n_z = lam.shape[0], lam.shape[1]
-    # the last step's record (the given state's where no step is taken: the caller keeps its own then)
-    values = np.zeros((1, n_w, n_z))
-    J = np.zeros((n_w, n_z, 3, 5))
-    J_omega = np.zeros((n_w, 3, 5))
-    contact = np.zeros((12, n_w, n_z))
-    rail = np.zeros(3)
-    a_irr = np.zeros(n_w)
+    values, J, J_omega, contact, _, rail, a_irr = run_empty_record(n_w, n_z)
     passes, fallbacks = 0, 0
     status = RUN_COMPLETE
     reached = 0
-    V2 = V ** 2
     for k in range(targets.size):
         while n_steps < targets[k]:
-            n = n_steps + 1
-            if not irr_held and n >= irr_end:
+            if not run_samples_hold(samples, n_steps + 1):
                 status = RUN_IRREGULARITY_WINDOW
                 break
-            t = n * dt
-            x_c = x_c0 + V * t
-            u_s, v_s, acc_s, f_s_prev = u, v, acc, f_prev
-            x_w0_s = x_w0
-            while x_c - x_w0_s >= shift_at:                 # the window one bay forward (new arrays)
-                u_s, v_s = _shifted(u_s, block), _shifted(v_s, block)
-                acc_s, f_s_prev = _shifted(acc_s, block), _shifted(f_s_prev, block)
-                x_w0_s += a_sleeper
-            j = 0 if irr_held else n - irr_start
-            irr = irr_rows[:, j]
-            r, y = irr[0].copy(), irr[3].copy()
-            if not inputs_zero:                     # the host's irregularity, first-order hold
-                tau = t - t_ref
-                for w in range(n_w):
-                    r[w] = r[w] + irr_z[w] + irr_z_rate[w] * tau
-                    y[w] = y[w] + irr_y[w] + irr_y_rate[w] * tau
+            x_c, window_n, x_w0_n, irregularity, a_irr_n = run_step_inputs(n_steps + 1, window, x_w0, timing,
+                                                                           samples, block)
             failed = False
             try:
                 (values_n, J_n, J_omega_n, lam1, passes_n, fallback, N_max, q1, qd1, qdd1, F1, u1, v1, a1, load,
                  contact_n, rail_n, active_n) = _run_step(
-                    (q, qd, qdd, F_prev), (u_s, v_s, acc_s, f_s_prev), lam, active, x_c, x_w0_s,
-                    (r, y, irr[4].copy(), irr_y_rate, irr[1].copy(), irr_z_rate), dt, vehicle_constants,
-                    rail_shape_constants, contact_constants, track_constants, solve_constants)
+                    (q, qd, qdd, F_prev), window_n, lam, active, x_c, x_w0_n, irregularity, timing[2],
+                    vehicle_constants, rail_shape_constants, contact_constants, track_constants, solve_constants)
             except Exception:
                 failed = True
             if failed:
@@ -652,33 +610,22 @@ def _table_run(targets, n_steps, x_c0, V, dt, x_w0, shift_at, a_sleeper, window_
             if N_max > force_limit:                         # nothing of the step is kept
                 status = RUN_BREAKDOWN
                 break
-            n_steps, x_w0 = n, x_w0_s
+            n_steps, x_w0 = n_steps + 1, x_w0_n
             q, qd, qdd, F_prev = q1, qd1, qdd1, F1
-            u, v, acc, f_prev = u1, v1, a1, load
+            window = (u1, v1, a1, load)
             lam, active = lam1.reshape((n_w, n_z, 4)), active_n
             passes = passes_n
             fallbacks += fallback
-            values, J, J_omega, contact, rail = values_n, J_n, J_omega_n, contact_n, rail_n
-            a_irr = np.empty(n_w)
-            for w in range(n_w):
-                a_irr[w] = V2 * irr[2, w]
+            values, J, J_omega, contact, rail, a_irr = values_n, J_n, J_omega_n, contact_n, rail_n, a_irr_n
         if status != RUN_COMPLETE:
             break
-        q_sum = 0.0
-        for i in range(q.size):
-            q_sum += q[i]
-        if not math.isfinite(q_sum):
+        if not run_record(k, contact, values, output_fields, penetration, static_load, a_irr, rail, q, qd, qdd,
+                          timing[0] + timing[1] * (n_steps * timing[2]), wheel_table, H_out, rail_out, motion_out,
+                          x_c_out):
             status = RUN_NOT_FINITE
             break
-        # the target's outputs (ConstraintCoupledModel.output_rows from the step's record)
-        table, H = table_wheel_outputs(contact, values, output_fields, penetration, static_load, a_irr)
-        wheel_table[k] = table
-        H_out[k] = H
-        rail_out[k] = rail
-        motion_out[k, 0], motion_out[k, 1], motion_out[k, 2] = q, qd, qdd
-        x_c_out[k] = x_c0 + V * (n_steps * dt)
         reached = k + 1
-    return (reached, status, n_steps, x_w0, (u, v, acc, f_prev), (q, qd, qdd, F_prev), lam, active, passes,
+    return (reached, status, n_steps, x_w0, window, (q, qd, qdd, F_prev), lam, active, passes,
             fallbacks, (values, J, J_omega, contact, rail, a_irr))
 
 
@@ -704,14 +651,6 @@ def _run_step(vehicle_state, window_state, lam, active, x_c, x_w0, irregularity,
                        V_ref, r_roll, shear_modulus, friction, she, chol, envelope, diag_inverse, indptr, indices,
                        rhs_values, f_prev, active, cand_pos, G_cand, Gv, P, one_minus_af, max_passes, gap_tolerance,
                        Kv_ws, ws_dofs, de_limit)
-
-
-@kernel
-def _shifted(arr, block):
-    """arr moved ``block`` entries towards its start, zeros behind (the track window one bay forward)."""
-    out = np.zeros(arr.size)
-    out[:arr.size - block] = arr[block:]
-    return out
 
 
 @kernel

@@ -515,6 +515,40 @@ class VehicleTrackSystem:
             k = 0
         return k
 
+    # ---- compiled runs of many steps (the models' run_recorded) ---------------------------------
+    def run_arguments(self):
+        """The first arguments of a model's compiled run after its targets — step count, x_w0, the window's
+        arrays (u, u̇, ü, f_prev), (x_c0, V, Δt, the window's shift point and step) and the irregularity's
+        samples (run_samples) — or None where the run cannot start (the next step's irregularity row lies past
+        the samples' range: step() raises there)."""
+        if not (self.irregularity.is_zero or self.perfect_track):
+            if self.irregularity_window(self.n_steps + 1) >= self._irr_first_outside:
+                return None
+        ga = self.track_stepper
+        return (self.n_steps, self.x_w0, (self.u, self.v, self.acc, ga.f_prev),
+                (self.x_c0, self.V, self.dt, self.L_window / 2 + self.a, self.a), self.run_samples())
+
+    def run_samples(self) -> tuple:
+        """A compiled run's irregularity (run_step_inputs'): the samples from irregularity_window, their first
+        step and the first step past them (the chunk's end, or the first with a wheel past the range), whether
+        they are held (all zero: row 0), and the host's inputs."""
+        inp = self.inputs
+        zero_irr = self.irregularity.is_zero or self.perfect_track
+        if zero_irr:
+            rows, start, end = self._zero_irregularity_row, 0, 0
+        else:
+            rows, start = self._irr_cache, self._irr_start
+            end = start + min(self.IRR_CHUNK, self._irr_first_outside)
+        return (rows, start, end, zero_irr, inp.zero_irregularity, inp.irr_z, inp.irr_y, inp.irr_z_rate,
+                inp.irr_y_rate, inp.t_ref)
+
+    def commit_run(self, n_steps: int, x_w0: float, window: tuple) -> None:
+        """The time, window and track state a compiled run reached (as step() leaves them)."""
+        self.n_steps, self.x_w0 = n_steps, x_w0
+        self.t = n_steps * self.dt
+        self.x_c = self.x_c0 + self.V * self.t
+        self.u, self.v, self.acc, self.track_stepper.f_prev = window
+
     def irregularity_at_wheels(self):
         inp = self.inputs
         if self.irregularity.is_zero or self.perfect_track:
@@ -797,6 +831,92 @@ def _ellipse_axes(a_unit, b_unit, N):
             scale = np.cbrt(max(N[w, z], 1.0))
             a[w, z], b[w, z] = a_unit[w, z] * scale, b_unit[w, z] * scale
     return a, b
+
+
+# ---- what a compiled run of many steps does per step besides the model's step (both models' _..._table_run) ----
+# why a run stopped short of its last target (the model's step() then takes over)
+RUN_COMPLETE, RUN_STEP_FAILED, RUN_BREAKDOWN, RUN_NOT_FINITE, RUN_IRREGULARITY_WINDOW = 0, 1, 2, 3, 4
+
+
+@kernel
+def _shifted(arr, block):
+    """arr moved ``block`` entries towards its start, zeros behind (the track window one bay forward)."""
+    out = np.zeros(arr.size)
+    out[:arr.size - block] = arr[block:]
+    return out
+
+
+@kernel
+def run_window(u, v, acc, f_prev, x_c, x_w0, shift_at, a_sleeper, block):
+    """VehicleTrackSystem.shifted_window in a compiled run: the window moved one bay (``a_sleeper`` [m], ``block``
+    DOFs) while x_c − x_w0 ≥ ``shift_at`` (new arrays where it moves); returns u, u̇, ü, f_prev and x_w0."""
+    while x_c - x_w0 >= shift_at:
+        u, v, acc, f_prev = _shifted(u, block), _shifted(v, block), _shifted(acc, block), _shifted(f_prev, block)
+        x_w0 += a_sleeper
+    return u, v, acc, f_prev, x_w0
+
+
+@kernel
+def run_empty_record(n_w, n_z):
+    """A compiled run's record of its last step before it takes one (table values, J, Jω, contact outputs,
+    penetration, rail outputs, a_irr; all zero: the caller keeps its own record where no step is taken)."""
+    return (np.zeros((1, n_w, n_z)), np.zeros((n_w, n_z, 3, 5)), np.zeros((n_w, 3, 5)), np.zeros((12, n_w, n_z)),
+            np.zeros((n_w, n_z)), np.zeros(3), np.zeros(n_w))
+
+
+@kernel
+def run_samples_hold(samples, n):
+    """Whether a compiled run's irregularity samples (VehicleTrackSystem.run_samples) hold step n."""
+    irr_held, irr_end = samples[3], samples[2]
+    return irr_held or n < irr_end
+
+
+@kernel
+def run_step_inputs(n, window, x_w0, timing, samples, block):
+    """What a compiled run's step n takes besides the model's state, as step() makes it: x_c = x_c0 + V t at
+    t = n Δt (``timing`` = x_c0, V, Δt, the window's shift point and step: VehicleTrackSystem.run_arguments),
+    the window (run_window) and the irregularity at the wheels (VehicleTrackSystem.irregularity_at_wheels):
+    the samples' row n − irr_start (row 0 where held), plus the host's first-order hold (value + rate ×
+    (t − t_ref)) unless its inputs are zero. Returns x_c, the window arrays, x_w0, what a table step takes of
+    the irregularity — (r, y, ∂y/∂x, the y input's rate, ∂r/∂x, the r input's rate) — and a_irr = V² ∂²r/∂x² (8,)."""
+    x_c0, V, dt, shift_at, a_sleeper = timing
+    irr_rows, irr_start, irr_end, irr_held, inputs_zero, irr_z, irr_y, irr_z_rate, irr_y_rate, t_ref = samples
+    t = n * dt
+    x_c = x_c0 + V * t
+    u, v, acc, f_prev = window
+    u, v, acc, f_prev, x_w0 = run_window(u, v, acc, f_prev, x_c, x_w0, shift_at, a_sleeper, block)
+    irr = irr_rows[:, 0 if irr_held else n - irr_start]
+    r, y = irr[0].copy(), irr[3].copy()
+    if not inputs_zero:
+        tau = t - t_ref
+        for w in range(r.size):
+            r[w] = r[w] + irr_z[w] + irr_z_rate[w] * tau
+            y[w] = y[w] + irr_y[w] + irr_y_rate[w] * tau
+    V2 = V ** 2
+    a_irr = np.empty(r.size)
+    for w in range(r.size):
+        a_irr[w] = V2 * irr[2, w]
+    return x_c, (u, v, acc, f_prev), x_w0, (r, y, irr[4].copy(), irr_y_rate, irr[1].copy(), irr_z_rate), a_irr
+
+
+@kernel
+def run_record(k, contact, values, output_fields, penetration, static_load, a_irr, rail, q, qd, qdd, x_c, wheel_table,
+               H_out, rail_out, motion_out, x_c_out):
+    """A compiled run's outputs at target k, in row k: output_rows' per-wheel table and H from the step's record
+    (table_wheel_outputs), the rail outputs, q, q̇, q̈ and x_c. Records nothing and returns False where q is not
+    finite (advance_to's check: the step-by-step path then raises)."""
+    q_sum = 0.0
+    for i in range(q.size):
+        q_sum += q[i]
+    if not math.isfinite(q_sum):
+        return False
+    table, H = table_wheel_outputs(contact, values, output_fields, penetration, static_load, a_irr)
+    wheel_table[k] = table
+    H_out[k] = H
+    rail_out[k] = rail
+    motion_out[k, 0], motion_out[k, 1], motion_out[k, 2] = q, qd, qdd
+    x_c_out[k] = x_c
+    return True
 
 
 @kernel

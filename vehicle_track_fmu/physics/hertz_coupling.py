@@ -31,8 +31,10 @@ import numpy as np
 
 from .compiled import kernel
 from ..config import Scenario
+from .contact_geometry import N_ZONES
 from .coupled_system import (VehicleTrackSystem, WheelOffContactTable, _ellipse_axes, _rail_load, _rail_outputs,
-                             _rail_prediction, _table_contact)
+                             _rail_prediction, _table_contact, run_empty_record, run_record, run_samples_hold,
+                             run_step_inputs)
 from .normal_contact import hertz_force, zhai_coefficient
 from .creep import LAW_CODES, lateral_creep_implicit
 from .track import NODE_DOF, GeneralizedAlphaTrack, _envelope_solve, _newmark_rates, _shape_functions, _track_rhs
@@ -201,6 +203,31 @@ class HertzCoupledModel(VehicleTrackSystem):
         self.q, self.qd, self.qdd_prev, self.qdd = q1, qd1, self.qdd, qdd1
         self.u, self.v, self.acc, ga.f_prev = u1, v1, a1, load
         self.record_table(values, J, J_omega, contact, pen, rail, self.V ** 2 * irr["r_xx"])
+
+    @property
+    def compiled_run_ready(self) -> bool:
+        """Whether run_recorded takes its steps in one compiled call (_hertz_table_run): contacts from the
+        table, tangent track (no frames), no profiling."""
+        return self.table_contact_ready and self.frame is None and not self.profile
+
+    def run_recorded(self, targets: np.ndarray, wheel_table: np.ndarray, H: np.ndarray, rail: np.ndarray,
+                     motion: np.ndarray, x_c: np.ndarray) -> int:
+        """step() to each step count ``targets[k]`` in one compiled call, each target's outputs recorded in
+        row k (as ConstraintCoupledModel.run_recorded: the same buffers, the same rule where it stops short —
+        a derailment, q not finite, the irregularity's samples' end — and step() takes over from the state of
+        the last step taken). Only where compiled_run_ready."""
+        run = self.run_arguments()
+        if run is None:
+            return 0
+        reached, n_steps, x_w0, window, vehicle, first, last = _hertz_table_run(
+            targets, *run, (self.q, self.qd, self.qdd, self.qdd_prev), self.first, *self._step_groups(), self.static_load, self._output_table_fields, wheel_table, H, rail, motion, x_c)
+        if n_steps > self.n_steps:
+            self.commit_run(n_steps, x_w0, window)
+            self.q, self.qd, self.qdd, self.qdd_prev = vehicle
+            self.first = first
+            values, J, J_omega, contact, pen, rail_last, a_irr = last
+            self.record_table(values, J, J_omega, contact, pen, rail_last, a_irr)
+        return reached
 
     def _step_groups(self) -> tuple:
         """_hertz_table_step's arguments besides state, window position and irregularity, in its groups (what
@@ -371,6 +398,53 @@ def _hertz_table_step(vehicle_state, window_state, first, x_c, x_w0, irregularit
              contact[11, w, z]) = xi[w, z], eta[w, z], spin[w, z], a[w, z], b[w, z]
     rail = _rail_outputs(Nw, Nv, idx, a1, k[9][0])
     return q1, qd1, qdd1, u1, v1, a1, load, values, J, J_omega, contact, pen, rail
+
+
+
+@kernel
+def _hertz_table_run(targets, n_steps, x_w0, window, timing, samples, vehicle_state, first, vehicle_constants, rail_shape_constants, contact_constants, track_constants, creep_constants,
+                     static_load, output_fields, wheel_table, H_out, rail_out, motion_out, x_c_out):
+    """HertzCoupledModel.step() to each step count ``targets[k]`` in one compiled call, each target's outputs in
+    row k (constraint_coupling._table_run's rules: the window, the irregularity's row and the host's hold per
+    step as step(); stops before a step that raises, after a target whose q is not finite, at the samples'
+    end). Returns the targets reached, the state (n, x_w0, window arrays, q, q̇, q̈, q̈ of the step before,
+    first) and the last step's record (table values, J, Jω, contact outputs, penetration, rail outputs,
+    a_irr)."""
+    q, qd, qdd, qdd_prev = vehicle_state
+    block = rail_shape_constants[5]
+    n_w = rail_shape_constants[0].size
+    values, J, J_omega, contact, pen, rail, a_irr = run_empty_record(n_w, N_ZONES)
+    stopped = False
+    reached = 0
+    for k in range(targets.size):
+        while n_steps < targets[k]:
+            if not run_samples_hold(samples, n_steps + 1):
+                stopped = True
+                break
+            x_c, window_n, x_w0_n, irregularity, a_irr_n = run_step_inputs(n_steps + 1, window, x_w0, timing,
+                                                                           samples, block)
+            failed = False
+            try:
+                (q1, qd1, qdd1, u1, v1, a1, load, values_n, J_n, J_omega_n, contact_n, pen_n,
+                 rail_n) = _hertz_table_step(
+                    (q, qd, qdd, qdd_prev), window_n, first, x_c, x_w0_n, irregularity, timing[2], vehicle_constants,
+                    rail_shape_constants, contact_constants, track_constants, creep_constants)
+            except Exception:
+                failed = True
+            if failed:
+                stopped = True
+                break
+            n_steps, x_w0, first = n_steps + 1, x_w0_n, False
+            q, qd, qdd_prev, qdd = q1, qd1, qdd, qdd1
+            window = (u1, v1, a1, load)
+            values, J, J_omega, contact, pen, rail, a_irr = values_n, J_n, J_omega_n, contact_n, pen_n, rail_n, a_irr_n
+        if stopped or not run_record(k, contact, values, output_fields, pen, static_load, a_irr, rail, q, qd, qdd,
+                                     timing[0] + timing[1] * (n_steps * timing[2]), wheel_table, H_out, rail_out,
+                                     motion_out, x_c_out):
+            break
+        reached = k + 1
+    return (reached, n_steps, x_w0, window, (q, qd, qdd, qdd_prev), first,
+            (values, J, J_omega, contact, pen, rail, a_irr))
 
 
 @kernel
