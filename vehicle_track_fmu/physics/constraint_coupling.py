@@ -209,7 +209,7 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         self.n_steps += 1
         self.t = self.n_steps * dt
         self.x_c = self.x_c0 + self.V * self.t
-        self.u, self.v, self.acc, ga.f_prev = self.shifted_window([self.u, self.v, self.acc, ga.f_prev])
+        self.shift_window()
         irr = self.irregularity_at_wheels()
         law = self.creep.law
         P = gam / (beta * dt * self.V_creep)                            # displacement → creepage

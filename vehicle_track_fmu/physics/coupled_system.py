@@ -252,15 +252,15 @@ class VehicleTrackSystem:
             self._build_frames()
 
     # ---- window ----------------------------------------------------------------------------
-    def shifted_window(self, arrays: list[np.ndarray]) -> list[np.ndarray]:
-        """The arrays of the track window, moved one bay forward for each sleeper spacing the vehicle has
-        advanced since the last shift (new arrays: the state is never changed in place, so a checkpoint
-        of references stays valid — see :meth:`checkpoint`)."""
-        blk = self.track.block
-        while self.x_c - self.x_w0 >= self.L_window / 2 + self.a:
-            arrays = [np.concatenate([arr[blk:], np.zeros(blk)]) for arr in arrays]
-            self.x_w0 += self.a
-        return arrays
+    def shift_window(self) -> None:
+        """Move the track window (u, u̇, ü, f_prev) one bay forward for each sleeper spacing the vehicle has
+        advanced since the last shift (run_window: new arrays; the state is never changed in place, so a
+        checkpoint of references stays valid — see :meth:`checkpoint`)."""
+        shift_at = self.L_window / 2 + self.a
+        if self.x_c - self.x_w0 >= shift_at:
+            ga = self.track_stepper
+            self.u, self.v, self.acc, ga.f_prev, self.x_w0 = run_window(self.u, self.v, self.acc, ga.f_prev, self.x_c,
+                                                                       self.x_w0, shift_at, self.a, self.track.block)
 
     def checkpoint(self) -> dict:
         """What :meth:`restore` needs to undo the steps taken since, without copying: the model replaces
@@ -848,7 +848,7 @@ def _shifted(arr, block):
 
 @kernel
 def run_window(u, v, acc, f_prev, x_c, x_w0, shift_at, a_sleeper, block):
-    """VehicleTrackSystem.shifted_window in a compiled run: the window moved one bay (``a_sleeper`` [m], ``block``
+    """VehicleTrackSystem.shift_window's shift (and a compiled run's): the window moved one bay (``a_sleeper`` [m], ``block``
     DOFs) while x_c − x_w0 ≥ ``shift_at`` (new arrays where it moves); returns u, u̇, ü, f_prev and x_w0."""
     while x_c - x_w0 >= shift_at:
         u, v, acc, f_prev = _shifted(u, block), _shifted(v, block), _shifted(acc, block), _shifted(f_prev, block)

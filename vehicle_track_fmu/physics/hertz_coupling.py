@@ -148,15 +148,12 @@ class HertzCoupledModel(VehicleTrackSystem):
         dt = self.dt
         prof = self.profile
         t0 = time.perf_counter() if prof else 0.0
-        c = 0.0 if self.first else 0.5
-        self.q = self.q + self.qd * dt + (0.5 + c) * self.qdd * dt ** 2 - c * self.qdd_prev * dt ** 2
-        self.qd = self.qd + (1 + c) * self.qdd * dt - c * self.qdd_prev * dt
+        self.q, self.qd = _explicit_vehicle_update(self.q, self.qd, self.qdd, self.qdd_prev, dt, self.first)
         self.first = False
         self.n_steps += 1
         self.t = self.n_steps * dt
         self.x_c = self.x_c0 + self.V * self.t
-        ga = self.track_stepper
-        self.u, self.v, self.acc, ga.f_prev = self.shifted_window([self.u, self.v, self.acc, ga.f_prev])
+        self.shift_window()
         interp = self.rail_interpolation()
         idx = interp[0]
         # explicit Taylor predictor of the rail at t_{n+1}, used by the wheel–rail forces
@@ -184,7 +181,7 @@ class HertzCoupledModel(VehicleTrackSystem):
         self.t = self.n_steps * self.dt
         self.x_c = self.x_c0 + self.V * self.t
         ga = self.track_stepper
-        self.u, self.v, self.acc, ga.f_prev = self.shifted_window([self.u, self.v, self.acc, ga.f_prev])
+        self.shift_window()
         irr = self.irregularity_at_wheels()
         try:
             (q1, qd1, qdd1, u1, v1, a1, load, values, J, J_omega, contact, pen, rail) = _hertz_table_step(
