@@ -217,7 +217,8 @@ class HertzCoupledModel(VehicleTrackSystem):
         if run is None:
             return 0
         reached, n_steps, x_w0, window, vehicle, first, last = _hertz_table_run(
-            targets, *run, (self.q, self.qd, self.qdd, self.qdd_prev), self.first, *self._step_groups(), self.static_load, self._output_table_fields, wheel_table, H, rail, motion, x_c)
+            targets, *run, (self.q, self.qd, self.qdd, self.qdd_prev), self.first, *self._step_groups(), self.static_load,
+            self._output_table_fields, wheel_table, H, rail, motion, x_c)
         if n_steps > self.n_steps:
             self.commit_run(n_steps, x_w0, window)
             self.q, self.qd, self.qdd, self.qdd_prev = vehicle
@@ -227,23 +228,37 @@ class HertzCoupledModel(VehicleTrackSystem):
         return reached
 
     def _step_groups(self) -> tuple:
-        """_hertz_table_step's arguments besides state, window position and irregularity, in its groups (what
-        cannot change after set-up built once)."""
+        """_hertz_table_step's arguments besides state, window position and irregularity, in its groups."""
+        rail_shape, contact_tail, track, creep = self._fixed_step_groups()
+        return ((self.Minv, self.C, self.K, self.vehicle_preload(), self.act_map, self.inputs.actuator, self.z_static,
+                 self.wheel_dofs, self.ws_dofs), rail_shape, (self.curve_terms()[1], *contact_tail), track, creep)
+
+    def _fixed_step_groups(self) -> tuple:
+        """What of _step_groups cannot change after set-up, built once: the rail interpolation's constants, the
+        contacts' (but the frame's yaw rate), and the track step's and creep solve's (_track_step_constants)."""
         fixed = getattr(self, "_fixed_groups", None)
         if fixed is None:
-            ga, tr = self.track_stepper, self.track
-            law = self.creep.law
+            tr = self.track
             fixed = self._fixed_groups = (
                 (self.x_wheel_rel, self.rail_index, tr.h, tr.nodes_per_rail, tr.epb, tr.block, tr.rail_block,
                  tr._shape_coefficients),
                 (*self.table_contact_arguments(), self.sc.normal_contact == "hertz-zhai", self.conical, self.de_limit),
+                *self._track_step_constants())
+        return fixed
+
+    def _track_step_constants(self) -> tuple:
+        """_hertz_track_step's constants, built once: the track's (factor, envelope, inverted diagonal,
+        right-hand-side pattern, αf, β, γ, c0, the rail's local K_eff⁻¹ blocks) and the creep solve's (law,
+        G, μ, FASTSIM's cells, Newton's and the bracket's iterations, the creepages' reference speed)."""
+        constants = getattr(self, "_track_constants", None)
+        if constants is None:
+            ga, law = self.track_stepper, self.creep.law
+            constants = self._track_constants = (
                 (ga.chol, ga.envelope, ga.diag_inverse, *ga.rhs_pattern, ga.af, ga.beta, ga.gamma, ga.c0,
                  self.G_cc_stack, self.G_local_stack, self.G_row0),
                 (LAW_CODES[law], self.creep.shear_modulus, self.creep.friction, self.creep.FASTSIM_CELLS,
                  0 if law.startswith("fastsim") else self.NEWTON_ITERATIONS, self.CREEP_ITERATIONS, self.V_creep))
-        rail_shape, contact_tail, track, creep = fixed
-        return ((self.Minv, self.C, self.K, self.vehicle_preload(), self.act_map, self.inputs.actuator, self.z_static,
-                 self.wheel_dofs, self.ws_dofs), rail_shape, (self.curve_terms()[1], *contact_tail), track, creep)
+        return constants
 
     CREEP_ITERATIONS = 12
     NEWTON_ITERATIONS = 3
@@ -259,29 +274,14 @@ class HertzCoupledModel(VehicleTrackSystem):
         stable, including in saturation, where any linearisation left explicit chatters. Corrects f in
         place; wheel and rail receive equal and opposite forces.
         """
-        ga, dt, tr = self.track_stepper, self.dt, self.track
         idx, Nw, Nv, Nphi = interp
-        gdc = ga.gamma * dt * ga.c0
-        u_hat = u_i + dt * v_i + dt * dt * (0.5 - ga.beta) * a_i        # Newmark's known parts at the
-        v_tilde = v_i + dt * (1 - ga.gamma) * a_i                        # contact DOFs
-        # load on the rail from everything but the tangential creep force
-        load = self.rail_forces(f, interp, dy)             # normal forces only: f carries no creep yet
-        u_star = ga.solve(ga.rhs(self.u, self.v, self.acc, load))
-        etype = self.rail_index * tr.epb + ((idx[:, 0] % tr.block) % tr.rail_block) // NODE_DOF
-        V = self.V_creep
-        B, mobility, eta0, mobility_cross = _rail_tangent_response(
-            geo.delta, dy, Nw, Nv, Nphi, self.sc.track.head_height, self.G_cc_stack, etype,
-            u_star[idx], u_hat, v_tilde, v_pred, f.eta, (1 - ga.af) * gdc, gdc, V)
-        f.Fxi, f.Feta, f.Ms, f.eta = self.creep.lateral_implicit(
-            f.xi, f.spin, f.N, f.a, f.b, geo.const_tuple, eta0, mobility,
-            self.NEWTON_ITERATIONS, self.CREEP_ITERATIONS, mobility_cross)
-        # the rail takes −Fη along t: local correction of the solution and of the load vector
-        row0 = (idx[:, 0] // tr.block) * tr.block + self.G_row0
-        u1 = _apply_rail_creep(u_star, load, f.Feta, B, self.G_local_stack, etype, row0, idx, 1 - ga.af)
-        v1, a1 = ga.finish(self.u, self.v, self.acc, u1, load)
-        f.fx, f.fy, f.fz = resolve_forces(f.N, f.Fxi, f.Feta, f.Ms, geo.delta)
-        self.u, self.v, self.acc = u1, v1, a1
-
+        tr = self.track
+        track, creep = self._track_step_constants()
+        (self.u, self.v, self.acc, self.track_stepper.f_prev, f.Fxi, f.Feta, f.Ms, f.eta, f.fx, f.fy,
+         f.fz) = _hertz_track_step(f.N, f.xi, f.eta, f.spin, f.a, f.b, f.fy, f.fz, geo.delta, dy, *geo.const_tuple, Nw,
+                                   Nv, Nphi, idx, self.rail_index, tr.epb, tr.block, tr.rail_block,
+                                   self.sc.track.head_height, u_i, v_i, a_i, v_pred, self.u, self.v, self.acc,
+                                   self.track_stepper.f_prev, self.dt, track, creep)
 
 
 @kernel
@@ -335,9 +335,6 @@ def _hertz_table_step(vehicle_state, window_state, first, x_c, x_w0, irregularit
     irr_r, irr_y, irr_y_x, irr_y_rate, irr_r_x, irr_r_rate = irregularity
     (frame_yaw_rate, stack, de0, de_step, roll0, roll_step, fields, head_height, R0, b0, rail_half_spacing, speed,
      V_ref, r_roll, zhai, conical, de_limit) = contact_constants
-    (chol, envelope, diag_inverse, indptr, indices, rhs_values, af, beta, gamma, c0, G_cc_stack, G_local_stack,
-     G_row0) = track_constants
-    law, shear_modulus, friction, n_cells, newton_iterations, bracket_iterations, V_creep = creep_constants
     q1, qd1 = _explicit_vehicle_update(q, qd, qdd, qdd_prev, dt, first)
     # the rail under the wheels, and its explicit Taylor predictor for the wheel–rail forces
     x_local = np.empty(x_wheel.size)
@@ -354,8 +351,39 @@ def _hertz_table_step(vehicle_state, window_state, first, x_c, x_w0, irregularit
         raise WheelOffContactTable("a wheel left the contact table")
     delta = values[fields[3]]
     n_w, n_z = delta.shape
-    n_d = idx.shape[1]
-    # the track (HertzCoupledModel._advance_track): Newmark's known parts at the contact DOFs
+    f_c = fields[6] + 3                        # Kalker's C11, C22, C23, C33 after a_unit, b_unit, G_exact
+    u1, v1, a1, load, Fxi, Feta, Ms, eta, fx, fy, fz = _hertz_track_step(
+        N, xi, eta, spin, a, b, fy, fz, delta, dy, values[f_c], values[f_c + 1], values[f_c + 2], values[f_c + 3],
+        Nw, Nv, Nphi, idx, rail_index, epb, block, rail_block, head_height, u_i, v_i, a_i, v_pred, u, v, acc, f_prev,
+        dt, track_constants, creep_constants)
+    gen = _wheelset_generalised_forces(fx, fy, fz, Ms, J, J_omega, delta).ravel()
+    qdd1 = _vehicle_accelerations(F0, gen, ws_dofs, act_map, actuator, C, K, q1, qd1, Minv)
+    contact = np.empty((12, n_w, n_z))
+    for w in range(n_w):
+        for z in range(n_z):
+            (contact[0, w, z], contact[1, w, z], contact[2, w, z], contact[3, w, z], contact[4, w, z],
+             contact[5, w, z], contact[6, w, z]) = N[w, z], Fxi[w, z], Feta[w, z], Ms[w, z], fx[w, z], fy[w, z], fz[w, z]
+            (contact[7, w, z], contact[8, w, z], contact[9, w, z], contact[10, w, z],
+             contact[11, w, z]) = xi[w, z], eta[w, z], spin[w, z], a[w, z], b[w, z]
+    rail = _rail_outputs(Nw, Nv, idx, a1, k[9][0])
+    return q1, qd1, qdd1, u1, v1, a1, load, values, J, J_omega, contact, pen, rail
+
+
+
+
+@kernel
+def _hertz_track_step(N, xi, eta, spin, a, b, fy, fz, delta, dy, C11, C22, C23, C33, Nw, Nv, Nphi, idx, rail_index, epb,
+                      block, rail_block, head_height, u_i, v_i, a_i, v_pred, u, v, acc, f_prev, dt, track_constants,
+                      creep_constants):
+    """HertzCoupledModel._advance_track's step of the track (see there): Newmark's known parts at the contact
+    DOFs, the free motion u* under the normal forces (fy, fz of N alone), the rail's tangent response, the
+    lateral creep solved implicitly with it (lateral_creep_implicit), the rail's local correction by −Fη,
+    the Newmark rates, and the forces in the track frame. Returns u, u̇, ü and the track load at t_{n+1},
+    Fξ, Fη, Ms, η and fx, fy, fz (8, 3)."""
+    (chol, envelope, diag_inverse, indptr, indices, rhs_values, af, beta, gamma, c0, G_cc_stack, G_local_stack,
+     G_row0) = track_constants
+    law, shear_modulus, friction, n_cells, newton_iterations, bracket_iterations, V_creep = creep_constants
+    n_w, n_d = idx.shape
     gdc = gamma * dt * c0
     u_hat, v_tilde = np.empty((n_w, n_d)), np.empty((n_w, n_d))
     for w in range(n_w):
@@ -377,25 +405,13 @@ def _hertz_table_step(vehicle_state, window_state, first, x_c, x_w0, irregularit
     B, mobility, eta0, mobility_cross = _rail_tangent_response(
         delta, dy, Nw, Nv, Nphi, head_height, G_cc_stack, etype, u_star_i, u_hat, v_tilde, v_pred, eta,
         (1 - af) * gdc, gdc, V_creep)
-    f_c = fields[6] + 3                        # Kalker's C11, C22, C23, C33 after a_unit, b_unit, G_exact
-    Fxi, Feta, Ms, eta = lateral_creep_implicit(law, xi, spin, N, a, b, values[f_c], values[f_c + 1],
-                                                values[f_c + 2], values[f_c + 3], shear_modulus, friction, n_cells,
-                                                eta0, mobility, newton_iterations, bracket_iterations, mobility_cross)
+    Fxi, Feta, Ms, eta = lateral_creep_implicit(law, xi, spin, N, a, b, C11, C22, C23, C33, shear_modulus, friction,
+                                                n_cells, eta0, mobility, newton_iterations, bracket_iterations,
+                                                mobility_cross)
     u1 = _apply_rail_creep(u_star, load, Feta, B, G_local_stack, etype, row0, idx, 1 - af)   # the rail takes −Fη
     v1, a1 = _newmark_rates(u, v, acc, u1, dt, beta, gamma)
     fx, fy, fz = resolve_forces(N, Fxi, Feta, Ms, delta)
-    gen = _wheelset_generalised_forces(fx, fy, fz, Ms, J, J_omega, delta).ravel()
-    qdd1 = _vehicle_accelerations(F0, gen, ws_dofs, act_map, actuator, C, K, q1, qd1, Minv)
-    contact = np.empty((12, n_w, n_z))
-    for w in range(n_w):
-        for z in range(n_z):
-            (contact[0, w, z], contact[1, w, z], contact[2, w, z], contact[3, w, z], contact[4, w, z],
-             contact[5, w, z], contact[6, w, z]) = N[w, z], Fxi[w, z], Feta[w, z], Ms[w, z], fx[w, z], fy[w, z], fz[w, z]
-            (contact[7, w, z], contact[8, w, z], contact[9, w, z], contact[10, w, z],
-             contact[11, w, z]) = xi[w, z], eta[w, z], spin[w, z], a[w, z], b[w, z]
-    rail = _rail_outputs(Nw, Nv, idx, a1, k[9][0])
-    return q1, qd1, qdd1, u1, v1, a1, load, values, J, J_omega, contact, pen, rail
-
+    return u1, v1, a1, load, Fxi, Feta, Ms, eta, fx, fy, fz
 
 
 @kernel
