@@ -50,10 +50,8 @@ import numpy as np
 from .compiled import banded_right_hand_side, envelope_cholesky_solve, kernel
 from .contact_geometry import N_ZONES
 from ..config import Scenario
-from .coupled_system import (RUN_BREAKDOWN, RUN_COMPLETE, RUN_IRREGULARITY_WINDOW, RUN_NOT_FINITE, RUN_STEP_FAILED,
-                             ModelBreakdown, VehicleTrackSystem, WheelOffContactTable, _ellipse_axes, _rail_prediction,
-                             _table_contact, run_empty_record, run_record, run_samples_hold,
-                             run_step_inputs)
+from .coupled_system import (ModelBreakdown, VehicleTrackSystem, WheelOffContactTable, _ellipse_axes, _rail_prediction,
+                             _table_contact, run_empty_record, run_record, run_samples_hold, run_step_inputs)
 from .creep import she_ratio
 from .track import GeneralizedAlphaTrack, _newmark_rates, _shape_functions, generalized_alpha_matrices
 from .vehicle import N_DOF
@@ -309,10 +307,9 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         and the contact solve's. What cannot change after set-up is built once."""
         fixed = getattr(self, "_fixed_groups", None)
         if fixed is None:
-            ga, tr = self.track_stepper, self.track
+            ga = self.track_stepper
             fixed = self._fixed_groups = (
-                (self.x_wheel_rel, self.rail_index, tr.h, tr.nodes_per_rail, tr.epb, tr.block, tr.rail_block,
-                 tr._shape_coefficients),
+                self.rail_shape_constants(),
                 (self.static_load, *self.table_contact_arguments(), self.creep.shear_modulus, self.creep.friction,
                  self.creep.law == "kalker-she"),
                 (ga.chol, ga.envelope, ga.diag_inverse, *ga.rhs_pattern),
@@ -341,9 +338,10 @@ class ConstraintCoupledModel(VehicleTrackSystem):
         run = self.run_arguments()
         if run is None:
             return 0
-        (reached, status, n_steps, x_w0, window, vehicle, lam, active, passes, fallbacks, last) = _table_run(
-            targets, *run, (self.q, self.qd, self.qdd, self.Fv_prev), self.lam, self.active, *self._step_groups(), FORCE_BREAKDOWN * self.static_load, self._no_approach, self._output_table_fields,
-            wheel_table, H, rail, motion, x_c)
+        (reached, n_steps, x_w0, window, vehicle, lam, active, passes, fallbacks, last) = _table_run(
+            targets, *run, (self.q, self.qd, self.qdd, self.Fv_prev), self.lam, self.active, *self._step_groups(),
+            FORCE_BREAKDOWN * self.static_load, self._no_approach, self._output_table_fields, wheel_table, H, rail,
+            motion, x_c)
         if n_steps > self.n_steps:
             self.commit_run(n_steps, x_w0, window)
             self.q, self.qd, self.qdd, self.Fv_prev = vehicle
@@ -567,32 +565,32 @@ def _table_step(q, qd, qdd, Kv_inv, R_vehicle, F0, act_map, actuator, F_prev, af
 
 
 @kernel
-def _table_run(targets, n_steps, x_w0, window, timing, samples, vehicle_state, lam, active, vehicle_constants, rail_shape_constants, contact_constants, track_constants, solve_constants,
-               force_limit, penetration, output_fields, wheel_table, H_out, rail_out, motion_out, x_c_out):
+def _table_run(targets, n_steps, x_w0, window, timing, samples, vehicle_state, lam, active, vehicle_constants,
+               rail_shape_constants, contact_constants, track_constants, solve_constants, force_limit, penetration,
+               output_fields, wheel_table, H_out, rail_out, motion_out, x_c_out):
     """The steps of ConstraintCoupledModel.step() to each step count ``targets[k]`` in one compiled call
     (where the contacts come from the table, the creep law is Kalker's and the track is tangent), each
     target's outputs recorded in row k: the per-wheel table (21, 8) and H (4,) of _wheel_outputs, the rail
-    outputs (3,), q, q̇, q̈ (3, 35), x_c [m]. Per step as step(): t = n Δt, x_c = x_c0 + V t, the window
-    moved one bay (``a_sleeper``) while x_c − x_w0 ≥ ``shift_at``, the irregularity's row n − irr_start
-    (row 0 where ``irr_held``) plus the host's first-order hold, _table_step, the breakdown check.
-    Stops before a step that raises or breaks down (the state that of the step before) and after a
-    target whose q is not finite, or at the first step past ``irr_end`` (the samples' end), so that
-    step() repeats what it cannot do and raises as it does. Returns the targets reached, why it stopped
-    (RUN_*), the state (n, x_w0, window arrays u, u̇, ü, f_prev, vehicle q, q̇, q̈, F_v, λ, active), the
-    last step's passes, the fallbacks, and the last step's record (table values, J, Jω, contact outputs,
-    rail outputs, a_irr; of the state given where no step was taken)."""
+    outputs (3,), q, q̇, q̈ (3, 35), x_c [m]. Per step as step(): time, window and irregularity
+    (coupled_system.run_step_inputs; ``window``, ``timing``, ``samples``: VehicleTrackSystem.run_arguments),
+    _table_step (through _run_step), the breakdown check (|N| > ``force_limit``). Stops before a step that
+    raises or breaks down (the state that of the step before) and after a target whose q is not finite, or
+    at the first step past the irregularity's samples, so that step() repeats what it cannot do and raises
+    as it does. Returns the targets reached, the state (n, x_w0, window arrays u, u̇, ü, f_prev, vehicle
+    q, q̇, q̈, F_v, λ, active), the last step's passes, the fallbacks, and the last step's record (table
+    values, J, Jω, contact outputs, rail outputs, a_irr; all zero where no step was taken)."""
     q, qd, qdd, F_prev = vehicle_state
     block = rail_shape_constants[5]
     static_load = contact_constants[1]
     n_w, n_z = lam.shape[0], lam.shape[1]
     values, J, J_omega, contact, _, rail, a_irr = run_empty_record(n_w, n_z)
     passes, fallbacks = 0, 0
-    status = RUN_COMPLETE
+    stopped = False
     reached = 0
     for k in range(targets.size):
         while n_steps < targets[k]:
             if not run_samples_hold(samples, n_steps + 1):
-                status = RUN_IRREGULARITY_WINDOW
+                stopped = True
                 break
             x_c, window_n, x_w0_n, irregularity, a_irr_n = run_step_inputs(n_steps + 1, window, x_w0, timing,
                                                                            samples, block)
@@ -604,11 +602,8 @@ def _table_run(targets, n_steps, x_w0, window, timing, samples, vehicle_state, l
                     vehicle_constants, rail_shape_constants, contact_constants, track_constants, solve_constants)
             except Exception:
                 failed = True
-            if failed:
-                status = RUN_STEP_FAILED
-                break
-            if N_max > force_limit:                         # nothing of the step is kept
-                status = RUN_BREAKDOWN
+            if failed or N_max > force_limit:               # a breakdown: nothing of the step is kept
+                stopped = True
                 break
             n_steps, x_w0 = n_steps + 1, x_w0_n
             q, qd, qdd, F_prev = q1, qd1, qdd1, F1
@@ -617,15 +612,12 @@ def _table_run(targets, n_steps, x_w0, window, timing, samples, vehicle_state, l
             passes = passes_n
             fallbacks += fallback
             values, J, J_omega, contact, rail, a_irr = values_n, J_n, J_omega_n, contact_n, rail_n, a_irr_n
-        if status != RUN_COMPLETE:
-            break
-        if not run_record(k, contact, values, output_fields, penetration, static_load, a_irr, rail, q, qd, qdd,
-                          timing[0] + timing[1] * (n_steps * timing[2]), wheel_table, H_out, rail_out, motion_out,
-                          x_c_out):
-            status = RUN_NOT_FINITE
+        if stopped or not run_record(k, contact, values, output_fields, penetration, static_load, a_irr, rail, q, qd,
+                                     qdd, timing[0] + timing[1] * (n_steps * timing[2]), wheel_table, H_out, rail_out,
+                                     motion_out, x_c_out):
             break
         reached = k + 1
-    return (reached, status, n_steps, x_w0, window, (q, qd, qdd, F_prev), lam, active, passes,
+    return (reached, n_steps, x_w0, window, (q, qd, qdd, F_prev), lam, active, passes,
             fallbacks, (values, J, J_omega, contact, rail, a_irr))
 
 

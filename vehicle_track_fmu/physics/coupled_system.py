@@ -290,6 +290,14 @@ class VehicleTrackSystem:
         """Interpolation (idx, Nw, Nv, Nphi) of the rail element under each of the eight wheels."""
         return self.track.rail_interpolation(self.wheel_x() - self.x_w0, self.rail_index)
 
+    def rail_shape_constants(self) -> tuple:
+        """What a compiled step needs besides x_c and x_w0 to interpolate the rail under the wheels itself (as
+        rail_interpolation does): the wheels' x from the car body centre, their rails, and
+        track._shape_functions' constants."""
+        tr = self.track
+        return (self.x_wheel_rel, self.rail_index, tr.h, tr.nodes_per_rail, tr.epb, tr.block, tr.rail_block,
+                tr._shape_coefficients)
+
     def rail_prediction(self, idx):
         """The rail DOFs under the wheels u[idx], u̇[idx], ü[idx] (8, 10) at t_n and their Taylor
         prediction to t_{n+1}: u + Δt u̇ + Δt²/2 ü and u̇ + Δt ü."""
@@ -834,8 +842,6 @@ def _ellipse_axes(a_unit, b_unit, N):
 
 
 # ---- what a compiled run of many steps does per step besides the model's step (both models' _..._table_run) ----
-# why a run stopped short of its last target (the model's step() then takes over)
-RUN_COMPLETE, RUN_STEP_FAILED, RUN_BREAKDOWN, RUN_NOT_FINITE, RUN_IRREGULARITY_WINDOW = 0, 1, 2, 3, 4
 
 
 @kernel

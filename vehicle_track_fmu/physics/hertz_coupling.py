@@ -238,10 +238,8 @@ class HertzCoupledModel(VehicleTrackSystem):
         contacts' (but the frame's yaw rate), and the track step's and creep solve's (_track_step_constants)."""
         fixed = getattr(self, "_fixed_groups", None)
         if fixed is None:
-            tr = self.track
             fixed = self._fixed_groups = (
-                (self.x_wheel_rel, self.rail_index, tr.h, tr.nodes_per_rail, tr.epb, tr.block, tr.rail_block,
-                 tr._shape_coefficients),
+                self.rail_shape_constants(),
                 (*self.table_contact_arguments(), self.sc.normal_contact == "hertz-zhai", self.conical, self.de_limit),
                 *self._track_step_constants())
         return fixed
