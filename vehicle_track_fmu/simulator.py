@@ -190,12 +190,15 @@ class Simulator:
             self._communication_point()          # the first, as advance_to: the inputs applied, then held
         while k < n:
             chunk = np.asarray(times[k:k + self.RECORD_CHUNK], dtype=float)
-            reached = self._record_compiled(chunk, rows[k:k + chunk.size]) if self._compiled_recording(chunk) else 0
+            compiled = self._compiled_recording(chunk)
+            reached = self._record_compiled(chunk, rows[k:k + chunk.size]) if compiled else 0
             k += reached
             if reached < chunk.size:
-                self.advance_to(times[k])
-                rows[k] = self.output_vector()
-                k += 1
+                # target by target: the one the compiled call could not reach, or the chunk it could not take
+                for _ in range(1 if compiled else chunk.size):
+                    self.advance_to(times[k])
+                    rows[k] = self.output_vector()
+                    k += 1
             if progress is not None:
                 progress.update(float(times[k - 1]))
 
